@@ -1,0 +1,23 @@
+"""simguard.detectors: physics-plausibility checks for MuJoCo transitions.
+
+A library: numpy and MuJoCo only. `PhysicsGuard` wraps a gymnasium MuJoCo env and reports
+`Violation` records in `info["violations"]` after every step.
+"""
+
+from detectors.findings import (
+    DETECTOR_ORDER,
+    ENERGY,
+    INSTABILITY,
+    PENETRATION,
+    TUNNELLING,
+    Violation,
+)
+from detectors.guard import DetectorSuite, GuardConfig, PhysicsGuard
+from detectors.profile import Profile, shipped_profile, shipped_profiles
+from detectors.snapshot import ModelFacts, Snapshot, SnapshotReader
+
+__all__ = [
+    "DETECTOR_ORDER", "ENERGY", "INSTABILITY", "PENETRATION", "TUNNELLING",
+    "DetectorSuite", "GuardConfig", "ModelFacts", "PhysicsGuard", "Profile", "Snapshot",
+    "SnapshotReader", "Violation", "shipped_profile", "shipped_profiles",
+]

@@ -1,0 +1,146 @@
+"""PhysicsGuard: the gymnasium wrapper that runs the detectors after every step."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+
+from detectors.energy import EnergyConfig, energy
+from detectors.findings import DETECTOR_ORDER, ENERGY, INSTABILITY, PENETRATION, TUNNELLING
+from detectors.findings import Violation
+from detectors.instability import InstabilityConfig, instability
+from detectors.penetration import PenetrationConfig, penetration
+from detectors.profile import Profile, shipped_profile
+from detectors.snapshot import (
+    ModelFacts,
+    MujocoRays,
+    Snapshot,
+    SnapshotReader,
+    enable_energy,
+)
+from detectors.tunnelling import TunnellingConfig, tunnelling
+
+ExtraDetector = Callable[[Snapshot | None, Snapshot, Any], list[Violation]]
+
+
+@dataclass(frozen=True)
+class GuardConfig:
+    """What the guard runs. `profile=None`: the shipped profile for the env id if there is one,
+    else thresholds derived from the model."""
+
+    profile: Profile | None = None
+    detectors: tuple[str, ...] = DETECTOR_ORDER
+    extra: tuple[ExtraDetector, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
+        if unknown:
+            raise ValueError(
+                f"GuardConfig.detectors has unknown names {unknown}; known: {list(DETECTOR_ORDER)}"
+            )
+
+
+def env_id_of(env: gym.Env) -> str | None:
+    spec = getattr(env.unwrapped, "spec", None) or getattr(env, "spec", None)
+    return spec.id if spec is not None else None
+
+
+def mujoco_parts(env: gym.Env) -> tuple[Any, Any, int]:
+    """(model, data, frame_skip) of a MuJoCo env, or a TypeError naming what is missing."""
+    base = env.unwrapped
+    model, data = getattr(base, "model", None), getattr(base, "data", None)
+    if model is None or data is None or not hasattr(model, "opt"):
+        raise TypeError(
+            f"PhysicsGuard needs a MuJoCo env whose unwrapped has `model` and `data`; "
+            f"{type(base).__name__} has model={type(model).__name__}, data={type(data).__name__}"
+        )
+    return model, data, int(getattr(base, "frame_skip", 1))
+
+
+class DetectorSuite:
+    """The detectors of one model, run in causal order on a pair of snapshots."""
+
+    def __init__(self, facts: ModelFacts, profile: Profile, config: GuardConfig,
+                 rays: Any) -> None:
+        self.facts = facts
+        self.profile = profile
+        self.enabled = config.detectors
+        self.extra = config.extra
+        self.penetration = PenetrationConfig.build(facts, profile)
+        self.energy = EnergyConfig.build(facts, profile)
+        self.tunnelling = TunnellingConfig.build(facts, profile)
+        self.instability = InstabilityConfig.build(facts, profile)
+        self._rays = rays
+        self._on = {name: name in config.detectors for name in DETECTOR_ORDER}
+
+    def run(self, prev: Snapshot | None, cur: Snapshot, action: Any,
+            observation: Any = None, reward: float | None = None) -> list[Violation]:
+        on = self._on
+        found: list[Violation] = []
+        if on[INSTABILITY]:
+            found = instability(prev, cur, action, self.instability, observation, reward)
+            if found:  # state is garbage or was reset: the other readings mean nothing
+                return found
+        if on[PENETRATION]:
+            found += penetration(prev, cur, action, self.penetration)
+        if on[TUNNELLING]:
+            found += tunnelling(prev, cur, action, self.tunnelling, self._rays)
+        if on[ENERGY]:
+            found += energy(prev, cur, action, self.energy)
+        for extra in self.extra:
+            found += extra(prev, cur, action)
+        return found
+
+
+class PhysicsGuard(gym.Wrapper):
+    """Adds `info["violations"]` (a list of Violation, empty when clean) to every step.
+
+    It never changes observations, rewards or dynamics; it only reads MjData (and turns on
+    MuJoCo's energy computation, which does not alter the trajectory).
+    """
+
+    def __init__(self, env: gym.Env, config: GuardConfig | None = None) -> None:
+        super().__init__(env)
+        model, data, frame_skip = mujoco_parts(env)
+        self.guard_config = config or GuardConfig()
+        env_id = env_id_of(env)
+        profile = self.guard_config.profile or shipped_profile(env_id) or Profile(
+            model=env_id or "")
+        enable_energy(model)
+        self.facts = ModelFacts.from_model(model, frame_skip, name=env_id or "")
+        self._reader = SnapshotReader(model, data)
+        self.suite = DetectorSuite(self.facts, profile, self.guard_config,
+                                   MujocoRays(model, data))
+        self.frame = 0
+        self.snapshot: Snapshot | None = None
+        self.counts: Counter[str] = Counter()
+
+    @property
+    def profile(self) -> Profile:
+        return self.suite.profile
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.snapshot = self._reader.read(self.frame, after_reset=True)
+        info["violations"] = []
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        cur = self._reader.read(self.frame)
+        found = self.suite.run(self.snapshot, cur, action, obs, reward)
+        if found:
+            self.counts.update(v.detector for v in found)
+        self.snapshot = cur
+        self.frame += 1
+        info["violations"] = found
+        return obs, reward, terminated, truncated, info
+
+
+def violations_by_detector(violations: Sequence[Violation]) -> dict[str, int]:
+    return dict(Counter(v.detector for v in violations))

@@ -1,0 +1,312 @@
+"""The MuJoCo adapter: the only module that reads MjModel/MjData.
+
+`ModelFacts` are the constants the detectors need, derived once per model. `SnapshotReader`
+turns the live MjData into an immutable `Snapshot` per env step with a handful of numpy calls
+(array views into MjData are cached once, since MjData never reallocates them). `MujocoRays`
+answers the one geometry query a detector needs, behind a small protocol.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+# Indices into MjData.warning (mjtWarning).
+WARN_NAMES: tuple[str, ...] = (
+    "INERTIA", "CONTACTFULL", "CNSTRFULL", "BADQPOS", "BADQVEL", "BADQACC", "BADCTRL",
+)
+BAD_STATE_WARNINGS: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
+
+RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
+_PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 0, 1, 2, 3, 4, 5, 6
+
+
+class Snapshot(NamedTuple):
+    """Physics state after one env step (or a reset). Arrays are read-only copies.
+
+    One copy of MjData's state vectors (`flat`, sliced by `layout`) keeps the read to a few
+    numpy calls; the named views are properties. `energy` is MuJoCo's potential + kinetic energy
+    as mj_step leaves it (see detectors/energy.py for which instant that describes), and
+    `actuator_length`/`actuator_force` describe the same instant. `contact_depth` is the
+    penetration beyond the pair's margin (positive = overlapping) of the contacts MuJoCo treats
+    as active; `max_depth` is its maximum (0 without contacts). `warnings` are MjData's
+    warning counters as raw bytes, so that comparing two snapshots is one bytes comparison.
+    """
+
+    frame: int
+    time: float
+    flat: NDArray[np.float64]
+    layout: tuple[int, int, int, int, int, int]
+    contact_depth: NDArray[np.float64]
+    contact_geom: NDArray[np.int32]
+    max_depth: float
+    body_pos: NDArray[np.float64]
+    warnings: bytes
+    after_reset: bool
+
+    @property
+    def qpos(self) -> NDArray[np.float64]:
+        return self.flat[: self.layout[0]]
+
+    @property
+    def qvel(self) -> NDArray[np.float64]:
+        return self.flat[self.layout[0] : self.layout[1]]
+
+    @property
+    def act(self) -> NDArray[np.float64]:
+        return self.flat[self.layout[1] : self.layout[2]]
+
+    @property
+    def ctrl(self) -> NDArray[np.float64]:
+        return self.flat[self.layout[2] : self.layout[3]]
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """qpos|qvel|act|ctrl in one array, for one-call finiteness checks."""
+        return self.flat[: self.layout[3]]
+
+    @property
+    def actuator_length(self) -> NDArray[np.float64]:
+        return self.flat[self.layout[3] : self.layout[4]]
+
+    @property
+    def actuator_force(self) -> NDArray[np.float64]:
+        return self.flat[self.layout[4] : self.layout[5]]
+
+    @property
+    def energy(self) -> float:
+        g = self.layout[5]
+        return float(self.flat[g] + self.flat[g + 1])
+
+    @property
+    def warning_counts(self) -> NDArray[np.int32]:
+        return np.frombuffer(self.warnings, dtype=np.int32)
+
+
+def _geom_thickness(model: mujoco.MjModel) -> NDArray[np.float64]:
+    """Smallest half-extent of each geom: how deep another geom can go before reaching its core."""
+    size = model.geom_size
+    thick = np.empty(model.ngeom)
+    for g in range(model.ngeom):
+        kind = int(model.geom_type[g])
+        if kind in (_PLANE, _HFIELD):
+            thick[g] = math.inf
+        elif kind in (_SPHERE, _CAPSULE):
+            thick[g] = size[g, 0]
+        elif kind == _CYLINDER:
+            thick[g] = min(size[g, 0], size[g, 1])
+        elif kind in (_ELLIPSOID, _BOX):
+            thick[g] = size[g, :3].min()
+        else:  # mesh, sdf: use the bounding box
+            thick[g] = float(model.geom_aabb[g, 3:6].min())
+    return thick
+
+
+def _collision_mask(model: mujoco.MjModel) -> NDArray[np.bool_]:
+    """geom x geom: could MuJoCo's collision filter ever produce a contact for this pair."""
+    body = model.geom_bodyid
+    weld = model.body_weldid[body]
+    weld_parent = model.body_weldid[model.body_parentid[model.body_weldid[body]]]
+    ct, ca = model.geom_contype, model.geom_conaffinity
+    mask = ((ct[:, None] & ca[None, :]) != 0) | ((ct[None, :] & ca[:, None]) != 0)
+    mask &= weld[:, None] != weld[None, :]
+    if not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT:
+        parent = (weld[:, None] == weld_parent[None, :]) | (weld[None, :] == weld_parent[:, None])
+        parent &= (weld[:, None] != 0) & (weld[None, :] != 0)
+        mask &= ~parent
+    for sig in model.exclude_signature[: model.nexclude]:
+        b1, b2 = int(sig) >> 16, int(sig) & 0xFFFF
+        pair = ((body[:, None] == b1) & (body[None, :] == b2)) | (
+            (body[:, None] == b2) & (body[None, :] == b1)
+        )
+        mask &= ~pair
+    for g1, g2 in zip(model.pair_geom1[: model.npair], model.pair_geom2[: model.npair], strict=True):
+        mask[g1, g2] = mask[g2, g1] = True
+    np.fill_diagonal(mask, False)
+    return mask
+
+
+def _velocity_limits(model: mujoco.MjModel) -> NDArray[np.float64]:
+    """Per dof: a speed no simulation of this model reaches unless it is blowing up.
+
+    Linear dofs: crossing the whole model (stat.extent) within one timestep; angular dofs: a
+    full turn within one timestep, beyond which the integrator cannot resolve the motion.
+    """
+    h = model.opt.timestep
+    jtype = model.jnt_type[model.dof_jntid]
+    linear = (jtype == mujoco.mjtJoint.mjJNT_SLIDE).copy()
+    for j in np.flatnonzero(model.jnt_type == mujoco.mjtJoint.mjJNT_FREE):
+        adr = model.jnt_dofadr[j]
+        linear[adr : adr + 3] = True
+    return np.where(linear, max(model.stat.extent, 1.0) / h, 2 * math.pi / h)
+
+
+def _initial_overlap(model: mujoco.MjModel, thickness_pairs: int) -> NDArray[np.float64]:
+    """Depth of contacts present at the model's reference pose: overlap the model itself allows."""
+    allowed = np.zeros((thickness_pairs, thickness_pairs))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    if data.ncon:
+        c = data.contact
+        depth = c.includemargin - c.dist
+        for (g1, g2), dep, excl in zip(c.geom, depth, c.exclude, strict=True):
+            if excl == 0 and dep > 0:
+                allowed[g1, g2] = allowed[g2, g1] = max(allowed[g1, g2], float(dep))
+    return allowed
+
+
+@dataclass(frozen=True, eq=False)
+class ModelFacts:
+    """Constants of one MjModel that the detectors use. Built once; never touches MjData again."""
+
+    name: str
+    timestep: float
+    frame_skip: int
+    integrator: int
+    nq: int
+    nv: int
+    na: int
+    nu: int
+    nbody: int
+    ngeom: int
+    total_mass: float
+    gravity: float
+    extent: float
+    geom_body: NDArray[np.int32]
+    geom_thickness: NDArray[np.float64]
+    collide: NDArray[np.bool_]
+    same_tree: NDArray[np.bool_]
+    initial_overlap: NDArray[np.float64]
+    body_size: NDArray[np.float64]
+    body_candidates: tuple[NDArray[np.int32], ...]
+    velocity_limit: NDArray[np.float64]
+    body_names: tuple[str, ...]
+    geom_names: tuple[str, ...]
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, frame_skip: int = 1, name: str = "") -> ModelFacts:
+        if frame_skip < 1:
+            raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
+        thick = _geom_thickness(model)
+        collide = _collision_mask(model)
+        root = model.body_rootid[model.geom_bodyid]
+        same_tree = (root[:, None] == root[None, :]) & (root[:, None] != 0)
+        body_size = np.full(model.nbody, math.inf)
+        candidates = []
+        for b in range(model.nbody):
+            own = np.flatnonzero(model.geom_bodyid == b)
+            own = own[collide[own].any(axis=1)] if own.size else own
+            if own.size:
+                body_size[b] = float(thick[own].min())
+                candidates.append(np.flatnonzero(collide[own].any(axis=0)).astype(np.int32))
+            else:
+                candidates.append(np.zeros(0, dtype=np.int32))
+        return cls(
+            name=name or model.names.split(b"\0", 1)[0].decode(),
+            timestep=float(model.opt.timestep),
+            frame_skip=int(frame_skip),
+            integrator=int(model.opt.integrator),
+            nq=model.nq, nv=model.nv, na=model.na, nu=model.nu,
+            nbody=model.nbody, ngeom=model.ngeom,
+            total_mass=float(model.body_mass.sum()),
+            gravity=float(np.linalg.norm(model.opt.gravity)),
+            extent=float(model.stat.extent),
+            geom_body=model.geom_bodyid.astype(np.int32),
+            geom_thickness=thick,
+            collide=collide,
+            same_tree=same_tree,
+            initial_overlap=_initial_overlap(model, model.ngeom),
+            body_size=body_size,
+            body_candidates=tuple(candidates),
+            velocity_limit=_velocity_limits(model),
+            body_names=tuple(model.body(i).name or f"body{i}" for i in range(model.nbody)),
+            geom_names=tuple(model.geom(i).name or f"geom{i}" for i in range(model.ngeom)),
+        )
+
+
+def enable_energy(model: mujoco.MjModel) -> None:
+    """Make mj_forward fill MjData.energy. It does not change the trajectory."""
+    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+
+
+_EMPTY_F = np.zeros(0)
+_EMPTY_F.flags.writeable = False
+_EMPTY_G = np.zeros((0, 2), dtype=np.int32)
+_EMPTY_G.flags.writeable = False
+
+
+class SnapshotReader:
+    """Reads one MjData into Snapshots; holds cached views, so build one per (model, data)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._data = data
+        self._parts = (data.qpos, data.qvel, data.act, data.ctrl,
+                       data.actuator_length, data.actuator_force, data.energy)
+        sizes = (model.nq, model.nv, model.na, model.nu, model.nu, model.nu)
+        self._layout = tuple(int(x) for x in np.cumsum(sizes))
+        self._xpos = data.xpos
+        self._warning = data.warning.number
+        if self._warning.dtype != np.int32:
+            raise TypeError(f"MjData.warning.number has dtype {self._warning.dtype}, not int32")
+
+    def read(self, frame: int, after_reset: bool = False) -> Snapshot:
+        d = self._data
+        flat = np.concatenate(self._parts)
+        flat.flags.writeable = False
+        if d.ncon:
+            con = d.contact
+            depth = con.includemargin - con.dist
+            geom = con.geom
+            active = con.exclude == 0
+            if not active.all():
+                depth, geom = depth[active], geom[active]
+            max_depth = float(depth.max()) if depth.size else 0.0
+            depth.flags.writeable = False
+            geom.flags.writeable = False
+        else:
+            depth, geom, max_depth = _EMPTY_F, _EMPTY_G, 0.0
+        body_pos = self._xpos.copy()
+        body_pos.flags.writeable = False
+        return Snapshot(frame, d.time, flat, self._layout, depth, geom, max_depth, body_pos,
+                        self._warning.tobytes(), after_reset)
+
+
+class RayCaster(Protocol):
+    def first_hit(
+        self, origin: NDArray[np.float64], end: NDArray[np.float64], geoms: NDArray[np.int32]
+    ) -> tuple[int, float]:
+        """Nearest of `geoms` whose surface the segment origin->end crosses: (geom, fraction
+        along the segment in [0, 1]), or (-1, inf) when none does."""
+        ...
+
+
+class MujocoRays:
+    """Exact ray/geom intersection on the current MjData geometry (mju_rayGeom).
+
+    mj_ray would be one call, but it ignores collision filters and skips invisible geoms; the
+    candidate list per body is short, and rays are only cast after a cheap prefilter.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._type = model.geom_type
+        self._size = model.geom_size
+        self._xpos = data.geom_xpos
+        self._xmat = data.geom_xmat
+
+    def first_hit(
+        self, origin: NDArray[np.float64], end: NDArray[np.float64], geoms: NDArray[np.int32]
+    ) -> tuple[int, float]:
+        vec = end - origin
+        best_geom, best = -1, math.inf
+        for g in geoms:
+            x = mujoco.mju_rayGeom(
+                self._xpos[g], self._xmat[g], self._size[g], origin, vec, int(self._type[g])
+            )
+            if 0.0 <= x <= 1.0 and x < best:
+                best_geom, best = int(g), x
+        return best_geom, best

@@ -1,0 +1,1 @@
+"""simguard.service: training, replay memory, storage, restore engine, daemon and API."""

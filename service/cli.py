@@ -1,0 +1,42 @@
+"""The `simguard` command line. Each subcommand parses its flags and calls one function."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+
+def _cmd_scan(args: argparse.Namespace) -> int:
+    from service.scan import scan
+
+    report = scan(args.env_id, args.steps, seed=args.seed, zero_actions=args.zero_actions)
+    print(report.table())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="simguard", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("scan", help="run the physics guard over an environment")
+    p.add_argument("env_id", help="gymnasium env id, e.g. Hopper-v5")
+    p.add_argument("--steps", type=int, default=5000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--zero-actions", action="store_true", help="step with zero actions")
+    p.set_defaults(func=_cmd_scan)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ValueError, TypeError) as exc:
+        print(f"simguard {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""`simguard scan`: run the guard over a named environment and report what it found."""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from detectors import DETECTOR_ORDER, PhysicsGuard
+
+
+@dataclass
+class ScanReport:
+    env_id: str
+    steps: int
+    episodes: int
+    violations: Counter[str] = field(default_factory=Counter)
+    raw_us_per_step: float = 0.0
+    guarded_us_per_step: float = 0.0
+
+    @property
+    def overhead(self) -> float:
+        return self.guarded_us_per_step / self.raw_us_per_step - 1.0
+
+    def table(self) -> str:
+        rows = [("env", self.env_id), ("steps", str(self.steps)),
+                ("episodes", str(self.episodes))]
+        rows += [(f"violations: {name}", str(self.violations.get(name, 0)))
+                 for name in DETECTOR_ORDER]
+        rows += [("env.step raw (us)", f"{self.raw_us_per_step:.1f}"),
+                 ("env.step guarded (us)", f"{self.guarded_us_per_step:.1f}"),
+                 ("guard overhead", f"{self.overhead:+.1%}")]
+        width = max(len(k) for k, _ in rows)
+        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def scan(env_id: str, steps: int, seed: int = 0, zero_actions: bool = False) -> ScanReport:
+    """Step a raw and a guarded copy of env_id with the same actions, interleaved in blocks."""
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id))
+    rng = np.random.default_rng(seed)
+    space = raw.action_space
+    raw.reset(seed=seed)
+    guarded.reset(seed=seed)
+    report = ScanReport(env_id, steps, 1)
+    t_raw = t_guard = 0.0
+    block = 100
+    for start in range(0, steps, block):
+        count = min(block, steps - start)
+        if zero_actions:
+            actions = [np.zeros(space.shape, dtype=space.dtype)] * count
+        else:
+            actions = [_sample(space, rng) for _ in range(count)]
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = raw.step(a)
+            if term or trunc:
+                raw.reset()
+        t1 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, info = guarded.step(a)
+            report.violations.update(v.detector for v in info["violations"])
+            if term or trunc:
+                guarded.reset()
+                report.episodes += 1
+        t2 = time.perf_counter()
+        t_raw += t1 - t0
+        t_guard += t2 - t1
+    report.raw_us_per_step = t_raw / steps * 1e6
+    report.guarded_us_per_step = t_guard / steps * 1e6
+    return report
+
+
+def _sample(space: gym.Space, rng: np.random.Generator) -> np.ndarray:
+    if isinstance(space, gym.spaces.Box):
+        return rng.uniform(space.low, space.high).astype(space.dtype)
+    if isinstance(space, gym.spaces.Discrete):
+        return np.int64(space.start + rng.integers(space.n))
+    raise TypeError(f"scan supports Box and Discrete action spaces, got {space}")
