@@ -1,0 +1,1 @@
+"""Benchmarks that print JSON and tables (run as scripts: python bench/<name>.py)."""
