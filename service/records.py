@@ -1,0 +1,38 @@
+"""Transition: the typed record one env step produces. It travels unchanged from the step loop
+into the replay memory, Storage (blocks, quarantine) and the API."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from detectors import Violation
+
+
+@dataclass(frozen=True, slots=True)
+class Transition:
+    """(obs, action, reward, next_obs, terminated, truncated) plus where it sits in the run.
+
+    `action` is the discrete index per action dimension (what the Q-network chose), not the
+    continuous command sent to the env; `violations` are the guard's findings for this step.
+    """
+
+    obs: NDArray[np.float32]
+    action: NDArray[np.int64]
+    reward: float
+    next_obs: NDArray[np.float32]
+    terminated: bool
+    truncated: bool
+    frame: int
+    episode: int
+    violations: tuple[Violation, ...] = field(default_factory=tuple)
+
+    @property
+    def flagged(self) -> bool:
+        return bool(self.violations)
+
+    def is_finite(self) -> bool:
+        return bool(np.isfinite(self.obs).all() and np.isfinite(self.next_obs).all()
+                    and np.isfinite(self.reward))

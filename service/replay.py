@@ -1,0 +1,167 @@
+"""The replay memory (the paper's Policy Script `experiences`): a preallocated ring buffer.
+
+Every inserted transition gets a sequence number `seq` (0, 1, 2, ... in insertion order; equal
+to its frame unless transitions were quarantined) and lives in slot `seq % capacity`. The
+memory holds the contiguous seq range [start, added). Adding and sampling touch O(1) and
+O(batch) slots; moving the write position back (exact restore) is O(1) plus the slots that were
+overwritten since, which the caller reloads from Storage blocks.
+"""
+
+from __future__ import annotations
+
+import bisect
+import hashlib
+from collections.abc import Iterator
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from service.errors import InvalidValue
+from service.records import Transition
+
+# Field order is part of the digest's canonical encoding and of the block file format.
+FIELDS: tuple[str, ...] = (
+    "obs", "action", "reward", "next_obs", "terminated", "truncated", "frame", "episode",
+    "flagged",
+)
+Arrays = dict[str, NDArray[np.generic]]
+
+
+class Batch(NamedTuple):
+    obs: NDArray[np.float32]
+    action: NDArray[np.int64]
+    reward: NDArray[np.float32]
+    next_obs: NDArray[np.float32]
+    terminated: NDArray[np.bool_]
+
+
+class ReplayMemory:
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], action_dims: int,
+                 block_size: int) -> None:
+        if capacity < 1 or capacity % block_size:
+            raise InvalidValue("replay_capacity", capacity,
+                               f"must be a positive multiple of block_size={block_size}")
+        self.capacity = capacity
+        self.block_size = block_size
+        self.obs_shape = obs_shape
+        self.action_dims = action_dims
+        self._data: Arrays = {
+            "obs": np.zeros((capacity, *obs_shape), np.float32),
+            "action": np.zeros((capacity, action_dims), np.int64),
+            "reward": np.zeros(capacity, np.float32),
+            "next_obs": np.zeros((capacity, *obs_shape), np.float32),
+            "terminated": np.zeros(capacity, np.bool_),
+            "truncated": np.zeros(capacity, np.bool_),
+            "frame": np.zeros(capacity, np.int64),
+            "episode": np.zeros(capacity, np.int64),
+            "flagged": np.zeros(capacity, np.bool_),
+        }
+        self.added = 0  # seq of the next transition
+        self.size = 0
+
+    @property
+    def start(self) -> int:
+        """Seq of the oldest transition held."""
+        return self.added - self.size
+
+    def empty_arrays(self, n: int) -> Arrays:
+        return {k: np.zeros((n, *v.shape[1:]), v.dtype) for k, v in self._data.items()}
+
+    def next_eviction_block(self) -> int | None:
+        """j of block B_j (seq [(j-1)b, jb), from 1 as in the paper) whose first transition the
+        next add overwrites, else None."""
+        if self.size == self.capacity and self.start % self.block_size == 0:
+            return self.start // self.block_size + 1
+        return None
+
+    def first_seq_at_or_after(self, frame: int) -> int | None:
+        """Seq of the oldest held transition with frame >= `frame` (frames grow with seq);
+        `added` if none; None if `frame` is older than everything held."""
+        fr, cap = self._data["frame"], self.capacity
+        if self.size and frame < fr[self.start % cap]:
+            return None
+        return bisect.bisect_left(range(self.start, self.added), frame,
+                                  key=lambda s: fr[s % cap]) + self.start
+
+    def add(self, t: Transition) -> int:
+        """Insert t, evicting the oldest transition when full; returns t's seq."""
+        if not t.is_finite():
+            raise InvalidValue("transition", f"frame {t.frame}",
+                               "obs, next_obs and reward must be finite")
+        if t.action.shape != (self.action_dims,):
+            raise InvalidValue("transition.action", t.action.tolist(),
+                               f"expected {self.action_dims} action indices")
+        i = self.added % self.capacity
+        d = self._data
+        d["obs"][i] = t.obs
+        d["action"][i] = t.action
+        d["reward"][i] = t.reward
+        d["next_obs"][i] = t.next_obs
+        d["terminated"][i] = t.terminated
+        d["truncated"][i] = t.truncated
+        d["frame"][i] = t.frame
+        d["episode"][i] = t.episode
+        d["flagged"][i] = t.flagged
+        self.added += 1
+        if self.size < self.capacity:
+            self.size += 1
+        return self.added - 1
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+        if self.size == 0:
+            raise InvalidValue("batch_size", batch_size, "cannot sample an empty replay memory")
+        idx = (self.start + rng.integers(0, self.size, size=batch_size)) % self.capacity
+        d = self._data
+        return Batch(d["obs"][idx], d["action"][idx], d["reward"][idx], d["next_obs"][idx],
+                     d["terminated"][idx])
+
+    def _segments(self, lo: int, hi: int) -> Iterator[tuple[int, int, int]]:
+        """(slot_lo, slot_hi, offset into [lo, hi)) for seq range [lo, hi), at most two."""
+        if not 0 <= hi - lo <= self.capacity:
+            raise InvalidValue("seq range", (lo, hi), f"longer than capacity {self.capacity}")
+        offset = 0
+        while lo + offset < hi:
+            s = (lo + offset) % self.capacity
+            n = min(self.capacity - s, hi - lo - offset)
+            yield s, s + n, offset
+            offset += n
+
+    def holds(self, lo: int, hi: int) -> bool:
+        return self.start <= lo <= hi <= self.added
+
+    def export(self, lo: int, hi: int) -> Arrays:
+        """Copies of the transitions with seq in [lo, hi), which must be held."""
+        if not self.holds(lo, hi):
+            raise InvalidValue("seq range", (lo, hi),
+                               f"not held (memory holds [{self.start}, {self.added}))")
+        out = self.empty_arrays(hi - lo)
+        for s0, s1, off in self._segments(lo, hi):
+            for k, v in self._data.items():
+                out[k][off : off + s1 - s0] = v[s0:s1]
+        return out
+
+    def write(self, lo: int, arrays: Arrays) -> None:
+        """Put transitions (seq lo, lo+1, ...) into their slots; extent is set separately."""
+        n = len(arrays["frame"])
+        for s0, s1, off in self._segments(lo, lo + n):
+            for k, v in self._data.items():
+                v[s0:s1] = arrays[k][off : off + s1 - s0]
+
+    def set_extent(self, start: int, added: int) -> None:
+        """Declare that slots now hold seq [start, added) (the caller has written them)."""
+        if not 0 <= start <= added or added - start > self.capacity:
+            raise InvalidValue("replay extent", (start, added),
+                               f"must be 0 <= start <= added, span <= {self.capacity}")
+        self.added, self.size = added, added - start
+
+    def frames(self) -> NDArray[np.int64]:
+        return self.export(self.start, self.added)["frame"]
+
+    def hash_into(self, h: hashlib._Hash) -> None:
+        """Feed the held transitions, oldest first, field by field, into h."""
+        h.update(np.array([self.start, self.added], np.int64).tobytes())
+        for k in FIELDS:
+            v = self._data[k]
+            for s0, s1, _ in self._segments(self.start, self.added):
+                h.update(np.ascontiguousarray(v[s0:s1]).data)
