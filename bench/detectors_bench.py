@@ -9,7 +9,9 @@ profiles are calibrated on seed-0 runs.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -23,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script 
 
 from bench.faults import KINDS, FaultInjector, Trial, run_trials
 from bench.scenes import BlowupRun, WallShot, blowup_run, clean_run, thin_wall_suite
-from detectors import PhysicsGuard
+from detectors import GuardConfig, PhysicsGuard, Profile, shipped_profile
 
 ENVS: tuple[str, ...] = (
     "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5", "HumanoidStandup-v5",
@@ -61,10 +63,11 @@ WALL_TIMESTEPS = (0.01, 0.002)
 WALL_INTEGRATORS = ("Euler", "implicitfast")
 
 
-def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int]) -> dict[str, Any]:
+def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
+             config: GuardConfig | None = None) -> dict[str, Any]:
     """Guard vs raw env.step time on the same actions and reset seeds, interleaved in blocks
     (the order alternates per block so that drift hits both alike); median over blocks."""
-    raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id))
+    raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id), config)
     rng = np.random.default_rng(seed)
     low, high = raw.action_space.low, raw.action_space.high
     reset_seeds = [int(s) for s in rng.integers(2**31, size=blocks * block_steps + 1)]
@@ -276,20 +279,53 @@ def print_table(result: dict[str, Any]) -> None:
     print("\nacceptance")
     for k, v in result["acceptance"].items():
         print(f"  {k:28s} {'PASS' if v else ('n/a' if v is None else 'FAIL')}")
-    print(f"\nwall clock {result['wall_clock_s']:.0f} s")
+    fp = result["detectors"]
+    print(f"\nwall clock {result['wall_clock_s']:.0f} s; detectors {fp['sha256']} (HEAD "
+          f"{fp['git_head']}, uncommitted changes: {fp['uncommitted']}, "
+          f"{len(fp['profiles'])} profiles)"
+          + ("  CHANGED DURING THE RUN" if result["detectors_changed_during_run"] else ""))
 
+
+
+def detectors_fingerprint() -> dict[str, Any]:
+    """Which detectors and profiles were measured: they are read from disk while the suite
+    runs (profiles at every guard construction), so a change mid-run must be visible."""
+    import detectors
+
+    root = Path(detectors.__file__).resolve().parent
+    digest = hashlib.sha256()
+    files = sorted(p for p in root.rglob("*")
+                   if p.suffix in (".py", ".json") and "__pycache__" not in p.parts)
+    for p in files:
+        digest.update(str(p.relative_to(root)).encode() + b"\0" + p.read_bytes())
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True,
+                              check=False)
+        return done.stdout.strip() if done.returncode == 0 else "?"
+
+    return {"sha256": digest.hexdigest()[:16], "files": len(files),
+            "profiles": sorted(p.stem for p in (root / "profiles").glob("*.json")),
+            "git_head": git("rev-parse", "--short", "HEAD"),
+            "uncommitted": git("status", "--porcelain", "--", ".") not in ("", "?")}
 
 
 def run(plan: Plan, seed: int, log: Any) -> dict[str, Any]:
     started = time.perf_counter()
+    before = detectors_fingerprint()
+    # Profiles are read once, here: the guard would otherwise re-read them from disk at every
+    # construction, and a profile edited mid-run would mix two versions in one result.
+    cfg = {e: GuardConfig(profile=shipped_profile(e) or Profile(model=e)) for e in ENVS}
 
     def note(msg: str) -> None:
         print(f"[{time.perf_counter() - started:6.1f}s] {msg}", file=log, flush=True)
 
     clean = []
     for e, env_id in enumerate(ENVS):
-        clean.append(clean_run(env_id, False, plan.random_steps, [seed, PART["clean_random"], e]))
-        clean.append(clean_run(env_id, True, plan.zero_steps, [seed, PART["clean_zero"], e]))
+        clean.append(clean_run(env_id, False, plan.random_steps, [seed, PART["clean_random"], e],
+                               cfg[env_id]))
+        clean.append(clean_run(env_id, True, plan.zero_steps, [seed, PART["clean_zero"], e],
+                               cfg[env_id]))
         note(f"clean {env_id}: {clean[-2]['flagged_steps']}+{clean[-1]['flagged_steps']} flagged")
     trials: list[Trial] = []
     sweep: list[Trial] = []
@@ -298,24 +334,29 @@ def run(plan: Plan, seed: int, log: Any) -> dict[str, Any]:
         for k, kind in enumerate(KINDS):
             if probe.supports(kind):
                 trials += run_trials(env_id, kind, plan.trials, plan.max_fault_step,
-                                     [seed, PART["faults"], e, k])
+                                     [seed, PART["faults"], e, k], config=cfg[env_id])
         for s, scale in enumerate(plan.sweep_scales):
             sweep += run_trials(env_id, "kick", plan.sweep_trials, plan.max_fault_step,
-                                [seed, PART["sweep"], e, s], scale=scale)
+                                [seed, PART["sweep"], e, s], scale, cfg[env_id])
         note(f"faults {env_id}: {sum(t.env_id == env_id for t in trials)} trials")
     shots: list[WallShot] = thin_wall_suite(
         list(plan.wall_speeds), list(WALL_TIMESTEPS), list(WALL_INTEGRATORS), plan.wall_shots,
         np.random.default_rng([seed, PART["wall"]]))
     note(f"thin wall: {len(shots)} shots")
     blowups: list[BlowupRun] = [
-        blowup_run(env_id, f, plan.blowup_steps, [seed, PART["blowup"], i, j])  # type: ignore[arg-type]
+        blowup_run(env_id, f, plan.blowup_steps, [seed, PART["blowup"], i, j], cfg[env_id])
         for i, env_id in enumerate(plan.blowup_envs) for j, f in enumerate(plan.blowup_factors)]
     note(f"blow-ups: {sum(len(b.glitch_steps) for b in blowups)} glitch steps")
     costs = [overhead(env_id, plan.overhead_blocks, plan.overhead_block_steps,
-                      [seed, PART["overhead"], i]) for i, env_id in enumerate(plan.overhead_envs)]
+                      [seed, PART["overhead"], i], cfg[env_id])
+             for i, env_id in enumerate(plan.overhead_envs)]
     note("overhead done")
     metrics = summarise(clean, trials, sweep, shots, blowups, costs)
+    after = detectors_fingerprint()
+    if after["sha256"] != before["sha256"]:
+        note("WARNING: detectors/ or its profiles changed during the run; results are mixed")
     return {"plan": asdict(plan), "seed": seed, "wall_clock_s": time.perf_counter() - started,
+            "detectors": before, "detectors_changed_during_run": after != before,
             "metrics": metrics, "acceptance": acceptance(metrics), "clean": clean,
             "trials": [t.to_dict() for t in trials], "kick_sweep": [t.to_dict() for t in sweep],
             "thin_wall": [asdict(s) for s in shots], "blowups": [asdict(b) for b in blowups],

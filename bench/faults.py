@@ -332,14 +332,14 @@ class Trial:
 
 
 def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[int],
-               scale: float = 1.0) -> list[Trial]:
+               scale: float = 1.0, config: Any = None) -> list[Trial]:
     """`trials` random-action episodes of `env_id`, each with one `kind` fault at a random step
     in [2, max_steps] that is not the first step after a reset."""
     from detectors import PhysicsGuard  # the library under test; imported where it is used
 
     env = gym.make(env_id)
     injector = FaultInjector(env)
-    guard = PhysicsGuard(env)
+    guard = PhysicsGuard(env, config)
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low, env.action_space.high
     out = []

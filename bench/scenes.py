@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from numpy.typing import NDArray
 
-from detectors import PhysicsGuard
+from detectors import GuardConfig, PhysicsGuard
 
 SPHERE_RADIUS = 0.01  # a 2 cm sphere ...
 WALL_HALF = 0.005  # ... against a 1 cm wall (physics-notes.md)
@@ -176,12 +176,13 @@ def _bad(data: mujoco.MjData) -> bool:
     return not bool(np.all(np.abs(state) < MUJOCO_BAD))
 
 
-def blowup_run(env_id: str, factor: float, steps: int, seed: int) -> BlowupRun:
+def blowup_run(env_id: str, factor: float, steps: int, seed: list[int],
+               config: GuardConfig | None = None) -> BlowupRun:
     """Random actions on `env_id` with the timestep multiplied by `factor`."""
     env = gym.make(env_id)
     base = env.unwrapped
     base.model.opt.timestep *= factor  # before the guard reads the model's facts
-    guard = PhysicsGuard(env)
+    guard = PhysicsGuard(env, config)
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low, env.action_space.high
     guard.reset(seed=int(rng.integers(2**31)))
@@ -212,10 +213,11 @@ def blowup_run(env_id: str, factor: float, steps: int, seed: int) -> BlowupRun:
     return BlowupRun(env_id, factor, steps, glitches, kinds, flagged, examples)
 
 
-def clean_run(env_id: str, zero: bool, steps: int, seed: list[int]) -> dict[str, Any]:
+def clean_run(env_id: str, zero: bool, steps: int, seed: list[int],
+              config: GuardConfig | None = None) -> dict[str, Any]:
     """Random or zero actions on an unmodified env for `steps` env steps, resets included: the
     physics is sound, so every flag is a false positive."""
-    env = PhysicsGuard(gym.make(env_id))
+    env = PhysicsGuard(gym.make(env_id), config)
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low, env.action_space.high
     _, info = env.reset(seed=int(rng.integers(2**31)))
