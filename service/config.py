@@ -15,7 +15,8 @@ RestoreMode = Literal["exact", "paper"]
 class RunConfig(BaseModel):
     """Hyperparameters and policies of one run. Frozen: a run's config never changes.
 
-    `guard=None` means: on for MuJoCo envs, off otherwise. `replay_capacity` must be a multiple
+    `env_kwargs` go to gymnasium.make (e.g. a MuJoCo env's `xml_file`). `guard=None` means:
+    on for MuJoCo envs, off otherwise. `replay_capacity` must be a multiple
     of `block_size` (blocks then map onto whole ring-buffer slot ranges) and hold at least two
     blocks (the paper's case 3 refills two blocks).
     """
@@ -23,6 +24,7 @@ class RunConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     env_id: str = Field(min_length=1)
+    env_kwargs: dict[str, str | int | float | bool] = Field(default_factory=dict)
     seed: int = Field(default=0, ge=0, lt=2**63)
     algo: Algo = "double_dqn"
     loss: Loss = "huber"

@@ -1,0 +1,316 @@
+"""Run: env + guard + learner + replay memory + Storage, and the one step loop.
+
+Per collected frame: act (epsilon-greedy), env.step (the guard adds its findings), build the
+Transition, decide (store / quarantine / roll back), train, and at every block boundary commit
+a checkpoint. What is durable is exactly the newest committed checkpoint.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from detectors import Violation
+from service import checkpoint
+from service.config import RunConfig
+from service.envs import make_env, physics_state, set_physics_state
+from service.errors import CorruptFile, InvalidValue
+from service.learner import ActionCodec, Learner
+from service.records import Transition
+from service.replay import ReplayMemory
+from service.restore.apply import RestoreReport, apply_plan, quarantine_blob
+from service.restore.plan import CheckpointInfo, StoredState, plan_restore
+from service.state import Counters, Generators, digest
+from service.storage import Commit, Drop, Storage
+from service.views import StoredViolation, read_restores, read_violations
+
+
+class Run:
+    def __init__(self, config: RunConfig, storage: Storage) -> None:
+        self.config = config
+        self.storage = storage
+        self.env, self.guard = make_env(config)
+        obs_space = self.env.observation_space
+        self.codec = ActionCodec.for_space(self.env.action_space, config.action_bins)
+        self.gens = Generators(config.seed)
+        self.learner = Learner(config, int(np.prod(obs_space.shape)), self.codec,
+                               self.gens.torch)
+        self.replay = ReplayMemory(config.replay_capacity, tuple(obs_space.shape),
+                                   self.codec.dims, config.block_size)
+        self.counters = Counters()
+        self.episode = checkpoint.EpisodeState()
+        self.obs: np.ndarray | None = None
+        self.pending_reseed: int | None = None
+        self.last_return: float | None = None
+        self.last_loss: float | None = None
+        self.session_violations = 0
+        self.session_restores = 0
+        self.closed = False
+        self._metrics: list[tuple[int, int, float, int, float]] = []
+        self._violations: list[tuple[int, int, dict[str, Any], str]] = []
+        self._quarantine: list[tuple[int, int, str, bytes]] = []
+
+    # --- lifecycle ------------------------------------------------------------------------
+
+    @property
+    def id(self) -> str:
+        return self.storage.run_id
+
+    @property
+    def frame(self) -> int:
+        return self.counters.frame
+
+    @classmethod
+    def create(cls, config: RunConfig, data_dir: str | Path) -> Run:
+        run_id = uuid.uuid4().hex[:12]
+        storage = Storage.create(Path(data_dir), run_id, config.env_id,
+                                 config.model_dump_json())
+        try:
+            run = cls(config, storage)
+        except BaseException:
+            storage.close()
+            raise
+        storage.put_weights(0, run.learner.policy_tensors())
+        run._checkpoint("create")
+        return run
+
+    @classmethod
+    def open(cls, data_dir: str | Path, run_id: str, at_frame: int | None = None) -> Run:
+        """Reopen at the newest durable checkpoint (or the newest at or before `at_frame`,
+        dropping later ones); its digest is verified against the recorded one."""
+        storage, config_json, pending = Storage.open(Path(data_dir), run_id)
+        try:
+            run = cls(RunConfig.model_validate_json(config_json), storage)
+            run._resume(at_frame, pending)
+        except BaseException:
+            storage.close()
+            raise
+        return run
+
+    def _resume(self, at_frame: int | None, pending: int | None) -> None:
+        frames = sorted(f for f in self.storage.checkpoints if at_frame is None or f <= at_frame)
+        if not frames:
+            raise InvalidValue("at_frame", at_frame, "no checkpoint at or before it")
+        row = self.storage.checkpoints[frames[-1]]
+        tensors, meta = self.storage.read_checkpoint(row.frame)
+        loaded = checkpoint.load(tensors, meta, self.learner, self.gens)
+        b = self.config.block_size
+        for j in range(row.start // b + 1, loaded.tail_lo // b + 1):
+            if j not in self.storage.blocks:
+                raise CorruptFile(self.storage.root / "blocks", f"block B_{j} is missing")
+            arrays = self.storage.read_block(j)
+            lo = max(row.start, (j - 1) * b)
+            self.replay.write(lo, {k: v[lo - (j - 1) * b:] for k, v in arrays.items()})
+        self.replay.write(loaded.tail_lo, loaded.tail)
+        self.replay.set_extent(row.start, row.added)
+        self.counters, self.episode = loaded.counters, loaded.episode
+        self.episode.needs_reset = True  # the env process is new: begin a fresh episode
+        self.pending_reseed = pending
+        if digest(self.learner, self.counters, self.gens, self.replay) != row.digest:
+            raise CorruptFile(self.storage.path_of(row.file),
+                              "the restored learning state does not match its digest")
+        if row.frame != max(self.storage.checkpoints):
+            self.storage.commit(Commit(row.frame, pending, drop=Drop(
+                checkpoints_after=row.frame, blocks_past_seq=row.added,
+                weights=frozenset(j for j in self.storage.weights
+                                  if j >= 1 and (j - 1) * b >= row.start),
+                history_from_frame=row.frame)))
+
+    def close(self) -> None:
+        """Commit the state now (a `close` checkpoint) and release the run; idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.frame not in self.storage.checkpoints or self._metrics or self._violations:
+            self._checkpoint("close")
+        self.storage.close()
+        self.env.close()
+
+    def __enter__(self) -> Run:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- the step loop ----------------------------------------------------------------------
+
+    def step(self, n: int) -> None:
+        """Collect exactly n transitions (training as configured); rollbacks may move
+        `frame` back, so `frame` grows by at most n."""
+        if n < 0:
+            raise InvalidValue("n", n, "must be >= 0")
+        for _ in range(n):
+            self._collect_one()
+
+    def _begin_episode(self) -> None:
+        if self.pending_reseed is not None:
+            self.gens.reseed_acting(self.pending_reseed)
+            self.pending_reseed = None
+        if self.guard is not None:
+            self.guard.frame = self.counters.frame
+        obs, _ = self.env.reset(seed=int(self.gens.env.integers(2**31)))
+        self.obs = np.asarray(obs, np.float32)
+        self.counters.episode += 1
+        self.episode = checkpoint.EpisodeState(needs_reset=False)
+
+    def _collect_one(self) -> None:
+        if self.episode.needs_reset or self.obs is None:
+            self._begin_episode()
+        c, ep = self.counters, self.episode
+        eps = self.learner.epsilon(c.epsilon_step)
+        action = self.learner.act(self.obs, eps, self.gens.explore)
+        if self.guard is not None:
+            self.guard.frame = c.frame  # violations then carry the run's frame
+        next_obs, reward, terminated, truncated, info = self.env.step(self.codec.to_env(action))
+        t = Transition(self.obs, action, float(reward), np.asarray(next_obs, np.float32),
+                       bool(terminated), bool(truncated), c.frame, c.episode,
+                       tuple(info.get("violations", ())))
+        c.epsilon_step += 1
+        finite = t.is_finite()
+        if not finite and not t.violations:
+            t = replace(t, violations=(
+                Violation("non_finite", c.frame, float("inf"), "obs or reward is not finite"),))
+        if t.violations:
+            self.session_violations += len(t.violations)
+            if self._on_violation(t, finite):
+                return
+        elif ep.quarantining:
+            self._quarantine.append((t.frame, t.episode, "episode quarantined",
+                                     quarantine_blob(t)))
+        else:
+            self._store(t)
+        ep.episode_return += t.reward
+        ep.length += 1
+        c.frame += 1
+        self.obs = t.next_obs
+        if t.terminated or t.truncated or not finite:
+            self._end_episode(eps)
+        self._train()
+        if c.frame % self.config.block_size == 0:
+            self._checkpoint("block")
+
+    def _on_violation(self, t: Transition, finite: bool) -> bool:
+        """Apply the run's policy; True when a rollback replaced the learning state."""
+        policy = self.config.on_violation
+        self._violations += [(t.frame, t.episode, v.to_dict(), policy) for v in t.violations]
+        if policy == "rollback":
+            self.restore(t.frame, reason="violation", pending=(t,))
+            return True
+        if policy == "quarantine" or not finite:
+            self.episode.quarantining = policy == "quarantine"
+            names = ",".join(v.detector for v in t.violations)
+            self._quarantine.append((t.frame, t.episode, names, quarantine_blob(t)))
+        else:
+            self._store(t)
+        return False
+
+    def _store(self, t: Transition) -> None:
+        j = self.replay.next_eviction_block()
+        if j is not None:  # W_j: the weights just before the update that follows B_j's eviction
+            self.storage.put_weights(j, self.learner.policy_tensors())
+        seq = self.replay.add(t)
+        b = self.config.block_size
+        if (seq + 1) % b == 0:
+            self.storage.put_block((seq + 1) // b, self.replay.export(seq + 1 - b, seq + 1))
+
+    def _end_episode(self, eps: float) -> None:
+        ep = self.episode
+        self.last_return = ep.episode_return
+        self._metrics.append((self.counters.frame, self.counters.episode, ep.episode_return,
+                              ep.length, eps))
+        ep.needs_reset = True
+
+    def _train(self) -> None:
+        cfg, frame = self.config, self.counters.frame
+        if frame < cfg.learning_starts or self.replay.size < cfg.batch_size:
+            return
+        if frame % cfg.train_every == 0:
+            for _ in range(cfg.gradient_steps):
+                batch = self.replay.sample(cfg.batch_size, self.gens.sample)
+                self.last_loss = self.learner.update(batch)
+        if frame % cfg.target_update_every == 0:
+            self.learner.sync_target()
+
+    def _checkpoint(self, reason: str) -> None:
+        self.put_checkpoint(reason)
+        self.storage.commit(Commit(self.frame, self.pending_reseed, self._metrics,
+                                   self._violations, self._quarantine))
+        self._metrics, self._violations, self._quarantine = [], [], []
+        self.storage.enforce_retention(self.config.retention_bytes)
+
+    def put_checkpoint(self, reason: str) -> None:
+        """Write the checkpoint file of the state now; its row is committed by the caller."""
+        obs = None if self.episode.needs_reset else self.obs
+        tensors, meta = checkpoint.capture(self.learner, self.counters, self.gens, self.replay,
+                                           self.episode, physics_state(self.env), obs)
+        self.storage.put_checkpoint(self.frame, self.replay.added, self.replay.size,
+                                    self.digest(), tensors, meta, reason)
+
+    def take_buffers(self, before_frame: int) -> Commit:
+        """Buffered records for a restore's commit; metrics of discarded frames are dropped."""
+        out = Commit(self.frame, None, [m for m in self._metrics if m[0] <= before_frame],
+                     self._violations, self._quarantine)
+        self._metrics, self._violations, self._quarantine = [], [], []
+        return out
+
+    def continue_episode(self, loaded: checkpoint.Loaded) -> None:
+        """restore_new_episode=False: put the env back into the checkpoint's physics state."""
+        if loaded.obs is None or loaded.episode.needs_reset:
+            self.episode.needs_reset = True
+            return
+        set_physics_state(self.env, loaded.physics, loaded.episode.length)
+        self.obs = loaded.obs
+
+    # --- inspection and restore -------------------------------------------------------------
+
+    def digest(self) -> str:
+        return digest(self.learner, self.counters, self.gens, self.replay)
+
+    def checkpoints(self) -> list[Any]:
+        return [self.storage.checkpoints[f] for f in sorted(self.storage.checkpoints)]
+
+    def replay_frames(self) -> list[int]:
+        return self.replay.frames().tolist()
+
+    def oldest_restorable_frame(self) -> int:
+        return self.storage.oldest_restorable_frame()
+
+    def stored_state(self, frame: int) -> StoredState:
+        target_seq = self.replay.first_seq_at_or_after(frame)
+        if target_seq is None:
+            target_seq = self._seq_from_blocks(frame)
+        return StoredState(
+            now=self.frame, start=self.replay.start, added=self.replay.added,
+            capacity=self.replay.capacity, block_size=self.config.block_size,
+            checkpoints=tuple(CheckpointInfo(c.frame, c.added, c.size)
+                              for c in self.checkpoints()),
+            blocks=frozenset(self.storage.blocks), weights=frozenset(self.storage.weights),
+            target_seq=target_seq)
+
+    def _seq_from_blocks(self, frame: int) -> int:
+        for j in sorted(self.storage.blocks):
+            row = self.storage.blocks[j]
+            if frame < row.frame_hi:
+                frames = self.storage.read_block(j)["frame"]
+                return row.seq_lo + int(np.searchsorted(frames, frame))
+        return self.replay.start
+
+    def restore(self, frame: int, mode: str | None = None, reason: str = "manual",
+                pending: tuple[Transition, ...] = ()) -> RestoreReport:
+        """Bring the learning state back to before `frame` (see the restore specification)."""
+        t0 = time.perf_counter()
+        plan = plan_restore(self.stored_state(frame), frame, mode or self.config.restore_mode)
+        report = apply_plan(self, plan, reason, pending, t0)
+        self.session_restores += 1
+        return report
+
+    def violations(self) -> list[StoredViolation]:
+        return read_violations(self.storage.conn, self.id)
+
+    def restores(self) -> list[RestoreReport]:
+        return read_restores(self.storage.conn, self.id)

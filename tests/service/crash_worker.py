@@ -1,0 +1,34 @@
+"""Child process for the SIGKILL tests: trains (and sometimes restores) until it is killed.
+
+argv: data_dir run_id|new seed. Prints the run id once the run is open, then works forever.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import torch
+from service_support import small_config
+
+from service import Run
+
+
+def main() -> None:
+    data_dir, run_id, seed = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    torch.set_num_threads(1)
+    if run_id == "new":
+        run = Run.create(small_config(replay_capacity=300, block_size=50), data_dir)
+    else:
+        run = Run.open(data_dir, run_id)
+    print(run.id, flush=True)
+    rng = np.random.default_rng(seed)
+    while True:
+        run.step(int(rng.integers(10, 200)))
+        if rng.random() < 0.3:
+            target = int(rng.integers(run.oldest_restorable_frame(), run.frame + 1))
+            run.restore(target, mode=str(rng.choice(["exact", "paper"])))
+
+
+if __name__ == "__main__":
+    main()

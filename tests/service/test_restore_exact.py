@@ -1,0 +1,76 @@
+"""Exact mode, property-based: after any sequence of training, restores and reopens, a restore
+brings back exactly the digest and replay frames recorded at the chosen checkpoint."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from service_support import small_config
+
+from service import Run
+
+BLOCK = 100
+
+
+class ExactRestore(RuleBasedStateMachine):
+    @initialize(seed=st.integers(0, 3), algo=st.sampled_from(["dqn", "double_dqn",
+                                                               "dueling_dqn"]))
+    def create(self, seed: int, algo: str) -> None:
+        self.dir = Path(tempfile.mkdtemp(prefix="simguard-exact-"))
+        # capacity 300: restores reach back past what the ring still holds
+        self.run = Run.create(small_config(seed=seed, algo=algo, replay_capacity=300,
+                                           block_size=BLOCK), self.dir)
+        self.seen: dict[int, tuple[str, list[int]]] = {0: self._now()}
+
+    def _now(self) -> tuple[str, list[int]]:
+        return self.run.digest(), self.run.replay_frames()
+
+    @rule(blocks=st.integers(1, 4), extra=st.integers(0, 99))
+    def train(self, blocks: int, extra: int) -> None:
+        for _ in range(blocks):
+            self.run.step(BLOCK - self.run.frame % BLOCK)  # to the next checkpoint
+            self.seen[self.run.frame] = self._now()
+        self.run.step(extra)
+
+    @rule(data=st.data())
+    def restore(self, data: st.DataObject) -> None:
+        target = data.draw(st.integers(self.run.oldest_restorable_frame(), self.run.frame))
+        expected_c = max(f for f in self.seen if f <= target)
+        report = self.run.restore(target)
+        assert report.checkpoint_frame == expected_c
+        assert self.run.frame == expected_c
+        assert self._now() == self.seen[expected_c]
+        # history after c is gone: a later restore cannot land there
+        self.seen = {f: v for f, v in self.seen.items() if f <= expected_c}
+
+    @rule()
+    def reopen(self) -> None:
+        before = self._now()
+        frame = self.run.frame
+        self.run.close()
+        self.run = Run.open(self.dir, self.run.id)
+        assert self.run.frame == frame and self._now() == before
+        self.seen[frame] = before
+
+    @invariant()
+    def checkpoints_carry_recorded_digests(self) -> None:
+        if hasattr(self, "run"):
+            for c in self.run.checkpoints():
+                if c.frame in self.seen:
+                    assert c.digest == self.seen[c.frame][0]
+
+    def teardown(self) -> None:
+        if hasattr(self, "run"):
+            self.run.close()
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+
+ExactRestore.TestCase.settings = settings(
+    max_examples=12, stateful_step_count=8, deadline=None,
+    suppress_health_check=[HealthCheck.too_slow])
+test_exact_restore = ExactRestore.TestCase

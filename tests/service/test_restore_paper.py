@@ -1,0 +1,88 @@
+"""Paper mode: the three cases of section III-3, each with the frames and weight snapshot it
+must yield. Capacity 400, block 100, now = 650: the replay memory holds frames [250, 650) and
+B_3 = frames [200, 300) is the newest (partly) evicted block."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pytest
+import torch
+
+from service import Run
+
+NOW = 650
+
+
+def equal_weights(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def trained_run(make_run: Callable[..., Run]) -> tuple[Run, dict[int, dict[str, torch.Tensor]]]:
+    """Train to NOW, keeping the policy weights seen as each block began to be evicted."""
+    run = make_run(replay_capacity=400, block_size=100, learning_starts=20, train_every=1)
+    snapshots = {0: run.learner.policy_tensors()}
+    for frame in (400, 500, 600):  # the next add evicts the first frame of B_1, B_2, B_3
+        run.step(frame - run.frame)
+        snapshots[(frame - 400) // 100 + 1] = run.learner.policy_tensors()
+    run.step(NOW - run.frame)
+    assert run.replay_frames() == list(range(250, NOW))
+    return run, snapshots
+
+
+def test_case_1_drops_newest_transitions_keeps_weights(make_run: Callable[..., Run]) -> None:
+    run, _ = trained_run(make_run)
+    weights = run.learner.policy_tensors()
+    target = run.learner.target.state_dict()
+    report = run.restore(500, mode="paper")  # N = 150, R = 250 >= block_size
+    assert (report.case, report.weights_source, report.frames_discarded) == (1, "unchanged", 150)
+    assert run.replay_frames() == list(range(250, 500))
+    assert equal_weights(run.learner.policy_tensors(), weights)
+    assert equal_weights(run.learner.target.state_dict(), target)
+    assert run.frame == 500
+
+
+def test_case_2_puts_block_t_back_and_loads_w_t(make_run: Callable[..., Run]) -> None:
+    run, snaps = trained_run(make_run)
+    report = run.restore(300, mode="paper")  # N = 350, R = 50: 0 < R < block_size
+    assert (report.case, report.weights_source) == (2, "W_3")
+    assert run.replay_frames() == list(range(200, 300))  # B_3 back at the old end
+    assert equal_weights(run.learner.policy_tensors(), snaps[3])
+    assert not equal_weights(snaps[3], snaps[2])
+    assert 3 not in run.storage.weights  # consumed
+    assert run.frame == 300 and run.checkpoints()[-1].frame == 300
+
+
+def test_case_3_refills_two_older_blocks_and_loads_w_t_q_1(make_run: Callable[..., Run]) -> None:
+    run, snaps = trained_run(make_run)
+    report = run.restore(120, mode="paper")  # N = 530, R = -130, q = 1: B_1, B_2, W_1
+    assert (report.case, report.weights_source) == (3, "W_1")
+    assert run.replay_frames() == list(range(0, 120))
+    assert equal_weights(run.learner.policy_tensors(), snaps[1])
+    assert set(run.storage.weights) == {0}
+    assert [b for b in run.storage.blocks] == [1]  # B_2's frames >= 120 were discarded
+
+
+def test_case_3_reaching_the_first_block_uses_initial_weights(
+        make_run: Callable[..., Run]) -> None:
+    run, snaps = trained_run(make_run)
+    report = run.restore(40, mode="paper")  # R = -210, q = 2: B_0 does not exist, W_0
+    assert (report.case, report.weights_source) == (3, "W_0")
+    assert run.replay_frames() == list(range(0, 40))
+    assert equal_weights(run.learner.policy_tensors(), snaps[0])
+
+
+@pytest.mark.parametrize("target", [500, 300, 120])
+def test_training_continues_and_reopens_after_a_paper_restore(
+        make_run: Callable[..., Run], target: int) -> None:
+    run, _ = trained_run(make_run)
+    run.restore(target, mode="paper")
+    digest = run.digest()
+    assert run.checkpoints()[-1].digest == digest
+    run.close()
+    run = Run.open(run.storage.data_dir, run.id)
+    assert run.digest() == digest
+    run.step(350)
+    assert run.frame == target + 350
+    assert run.replay_frames()[-1] == target + 349
+    run.close()

@@ -1,0 +1,79 @@
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from service_support import small_config
+
+from service import Run
+from service.errors import Conflict, InvalidFrame, NotFound
+
+
+def test_checkpoint_every_block_captures_state_when_step_returns(
+        make_run: Callable[..., Run]) -> None:
+    run = make_run()
+    live = {}
+    for _ in range(6):
+        run.step(100)
+        live[run.frame] = run.digest()
+    cps = run.checkpoints()
+    assert [c.frame for c in cps] == [0, 100, 200, 300, 400, 500, 600]
+    assert all(live[c.frame] == c.digest for c in cps if c.frame in live)
+    assert run.replay_frames() == list(range(200, 600))
+
+
+def test_same_seed_same_digests_other_seed_differs(tmp_path: Path) -> None:
+    digests = []
+    for seed in (3, 3, 4):
+        with Run.create(small_config(seed=seed), tmp_path / f"d{len(digests)}") as run:
+            run.step(250)
+            digests.append(run.digest())
+    assert digests[0] == digests[1] != digests[2]
+
+
+def test_close_then_open_gives_same_digest_and_training_continues(tmp_path: Path) -> None:
+    run = Run.create(small_config(), tmp_path)
+    run.step(345)  # not a block boundary: close writes a checkpoint of this state
+    before, frames, run_id = run.digest(), run.replay_frames(), run.id
+    run.close()
+    again = Run.open(tmp_path, run_id)
+    assert again.digest() == before and again.replay_frames() == frames and again.frame == 345
+    again.step(200)
+    assert again.frame == 545 and again.checkpoints()[-1].frame == 500
+    again.close()
+
+
+def test_open_errors(tmp_path: Path) -> None:
+    run = Run.create(small_config(), tmp_path)
+    with pytest.raises(Conflict, match="open in another process"):
+        Run.open(tmp_path, run.id)
+    with pytest.raises(NotFound, match="nope"):
+        Run.open(tmp_path, "nope")
+    run.close()
+
+
+def test_restore_refuses_future_and_too_old_frames(make_run: Callable[..., Run]) -> None:
+    run = make_run(retention_bytes=1 << 16)
+    run.step(1500)
+    oldest = run.oldest_restorable_frame()
+    assert oldest > 0, "the retention budget should have dropped old checkpoints"
+    assert sum(1 for _ in run.checkpoints()) < 16
+    with pytest.raises(InvalidFrame, match="in the future"):
+        run.restore(1501)
+    with pytest.raises(InvalidFrame, match=f"oldest restorable frame is {oldest}"):
+        run.restore(oldest - 1)
+    report = run.restore(oldest)
+    assert report.checkpoint_frame == oldest
+
+
+def test_episode_metrics_and_restore_records_are_stored(make_run: Callable[..., Run]) -> None:
+    run = make_run()
+    run.step(400)
+    report = run.restore(250)
+    assert (report.checkpoint_frame, report.frames_discarded, report.mode) == (200, 200, "exact")
+    assert run.frame == 200
+    rows = run.restores()
+    assert len(rows) == 1 and rows[0].target_frame == 250 and rows[0].reason == "manual"
+    n = run.storage.conn.execute("SELECT COUNT(*), MAX(frame) FROM metrics").fetchone()
+    assert n[0] > 5 and n[1] <= 200  # episode returns after the restored frame are gone

@@ -1,0 +1,76 @@
+"""on_violation policies against real physics glitches: Hopper-v5 with its timestep raised
+(a real MuJoCo model whose integration then tunnels and gains energy)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import gymnasium
+import pytest
+
+from service import Run
+
+
+def coarse_hopper(tmp_path: Path, timestep: str) -> dict[str, str]:
+    src = Path(os.path.dirname(gymnasium.__file__)) / "envs/mujoco/assets/hopper.xml"
+    xml = src.read_text().replace('timestep="0.002"', f'timestep="{timestep}"')
+    dst = tmp_path / f"hopper-{timestep}.xml"
+    dst.write_text(xml)
+    return {"xml_file": str(dst)}
+
+
+def hopper(make_run: Callable[..., Run], tmp_path: Path, timestep: str, **kw: object) -> Run:
+    return make_run(env_id="Hopper-v5", env_kwargs=coarse_hopper(tmp_path, timestep),
+                    action_bins=3, epsilon_decay_frames=100_000, **kw)
+
+
+def test_guard_is_on_by_default_for_mujoco_only(make_run: Callable[..., Run]) -> None:
+    assert make_run(env_id="Hopper-v5").guard is not None
+    assert make_run().guard is None  # CartPole
+
+
+def test_alert_records_and_keeps_the_transition(make_run: Callable[..., Run],
+                                                tmp_path: Path) -> None:
+    run = hopper(make_run, tmp_path, "0.02", on_violation="alert")
+    run.step(300)
+    found = run.violations()
+    assert found, "the coarse Hopper should glitch within 300 frames"
+    assert all(v.action == "alert" and v.violation.frame == v.frame for v in found)
+    assert {v.frame for v in found} <= set(run.replay_frames())
+    assert run.restores() == []
+
+
+def test_quarantine_keeps_violating_episode_tail_out(make_run: Callable[..., Run],
+                                                     tmp_path: Path) -> None:
+    run = hopper(make_run, tmp_path, "0.02", on_violation="quarantine")
+    run.step(300)
+    found = run.violations()
+    assert found
+    held = run.replay.export(run.replay.start, run.replay.added)
+    by_episode: dict[int, int] = {}
+    for v in found:
+        by_episode[v.episode] = min(v.frame, by_episode.get(v.episode, v.frame))
+    for frame, episode in zip(held["frame"], held["episode"], strict=True):
+        assert frame < by_episode.get(int(episode), frame + 1)
+    stored = run.storage.conn.execute("SELECT COUNT(*) FROM quarantine").fetchone()[0]
+    assert stored >= len({v.frame for v in found})
+
+
+@pytest.mark.parametrize("mode", ["exact", "paper"])
+def test_rollback_restores_before_the_violation(make_run: Callable[..., Run], tmp_path: Path,
+                                                mode: str) -> None:
+    run = hopper(make_run, tmp_path, "0.01", on_violation="rollback", restore_mode=mode)
+    run.step(700)
+    restores, found = run.restores(), run.violations()
+    assert restores, "the coarse Hopper should glitch within 700 frames"
+    ids = {v.id: v for v in found}
+    for r in restores:
+        assert r.reason == "violation" and r.mode == mode
+        cause = ids[r.violation_id]
+        assert r.target_frame == cause.frame and cause.action == "rollback"
+        assert r.frame_after <= cause.frame and r.quarantined >= 1
+    assert not any(run.replay.export(run.replay.start, run.replay.added)["flagged"])
+    # after a rollback the run moves on: reseeded exploration, fresh episode
+    assert run.frame > restores[-1].frame_after
