@@ -2,43 +2,55 @@
 
 residual r = dE - W, with W the work of the actuator forces along the actuator lengths. Energy
 that the model loses (damping, friction, contacts) makes r negative, so the check is one-sided:
-r <= tol. Both E and the actuator state come from MjData as mj_step leaves them (the start of
-the last substep), so the balance covers one consistent interval without an extra mj_forward.
+r <= tol. E comes from mj_energyPos/mj_energyVel on the kinematics mj_step left (see
+snapshot.py), so the balance needs no extra mj_forward.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from detectors.findings import ENERGY, Violation
 from detectors.profile import Profile
-from detectors.snapshot import RK4, ModelFacts, Snapshot
+from detectors.snapshot import ModelFacts, Snapshot, snapshot_layout
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EnergyConfig:
+    """Work W = sum_i force_i * gear_i * d(coordinate_i) over one env step.
+
+    For an actuator on a hinge or slide joint the coordinate is that joint's qpos, read at the
+    end of the step; otherwise it is MuJoCo's actuator_length (gear 1), which mj_step leaves
+    at its last evaluation. With motors the force is constant within the step, so with joint
+    coordinates W is exact (measured on the eleven v5 envs: the residual's maximum drops up
+    to 14 J on Euler models and is unchanged on RK4 ones, compared with actuator_length).
+    """
+
     tol_j: float
     reset_tol_j: float
-    # Share of the interval driven by the previous step's forces. With Euler-type integrators
-    # the stale values lag one substep, so one of frame_skip substeps used the old control;
-    # RK4 leaves them at its last stage, at the end of the step (measured: the residual's tail
-    # is 2-20x tighter with these weights than with either one for all models).
-    carry_weight: float
+    force: slice  # where Snapshot.flat holds the actuator forces
+    work_index: NDArray[np.intp]  # per actuator: index into Snapshot.flat of its coordinate
+    work_gear: NDArray[np.float64]
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> EnergyConfig:
         tol, reset = profile.energy_tolerances(facts)
-        weight = 0.0 if facts.integrator == RK4 else 1.0 / facts.frame_skip
-        return cls(tol, reset, weight)
+        cut = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu)
+        index = np.arange(cut[3], cut[4], dtype=np.intp)
+        gear = np.ones(facts.nu)
+        for i, (qpos_index, g) in enumerate(facts.actuator_joint):
+            if qpos_index >= 0:
+                index[i], gear[i] = qpos_index, g
+        return cls(tol, reset, slice(cut[4], cut[5]), index, gear)
 
 
 def energy_residual(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> tuple[float, float]:
     """(residual r, actuator work W) in J for the step prev -> cur."""
-    dl = cur.actuator_length - prev.actuator_length
-    force = cur.actuator_force
-    if not prev.after_reset:  # a reset snapshot has zero force: the whole interval is new
-        force = force + cfg.carry_weight * (prev.actuator_force - force)
-    work = float(force @ dl)
+    index = cfg.work_index
+    work = float((cur.flat[cfg.force] * cfg.work_gear) @ (cur.flat[index] - prev.flat[index]))
     return cur.energy - prev.energy - work, work
 
 

@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
+import numpy as np
 
 from detectors.energy import EnergyConfig, energy
-from detectors.findings import DETECTOR_ORDER, ENERGY, INSTABILITY, PENETRATION, TUNNELLING
-from detectors.findings import Violation
+from detectors.findings import (
+    DETECTOR_ORDER,
+    ENERGY,
+    INSTABILITY,
+    PENETRATION,
+    TUNNELLING,
+    Violation,
+)
 from detectors.instability import InstabilityConfig, instability
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
@@ -20,9 +28,8 @@ from detectors.snapshot import (
     MujocoRays,
     Snapshot,
     SnapshotReader,
-    enable_energy,
 )
-from detectors.tunnelling import TunnellingConfig, tunnelling
+from detectors.tunnelling import TunnellingConfig, bodies_to_check, tunnelling
 
 ExtraDetector = Callable[[Snapshot | None, Snapshot, Any], list[Violation]]
 
@@ -76,9 +83,66 @@ class DetectorSuite:
         self.instability = InstabilityConfig.build(facts, profile)
         self._rays = rays
         self._on = {name: name in config.detectors for name in DETECTOR_ORDER}
+        # Contacts shallower than every detector's interest need not be copied each step.
+        floors = [math.inf]
+        if self._on[PENETRATION]:
+            floors.append(self.penetration.min_threshold)
+        if self._on[TUNNELLING]:
+            floors.append(np.nextafter(self.tunnelling.min_thickness, -math.inf))
+        self.contact_floor = -math.inf if self.extra else min(floors)
+        self._glance = all(self._on.values()) and not self.extra
+        # Weights over the whole of Snapshot.flat, zero outside the part each test reads, so
+        # that each test is one multiply and one dot product with no slicing.
+        size = facts.nq + facts.nv + facts.na + 3 * facts.nu + 2 + 3 * facts.nbody
+        self._state_weight = np.zeros(size)
+        self._state_weight[self.instability.state] = self.instability.state_weight
+        self._move_weight = np.zeros(size)
+        self._move_weight[self.tunnelling.positions] = self.tunnelling.inv_move_sq
+        self._move_weight[~np.isfinite(self._move_weight)] = 0.0
+
+    def clean_at_a_glance(self, prev: Snapshot, cur: Snapshot, action: Any,
+                          observation: Any, reward: Any) -> bool:
+        """True only if every detector's own quick test passes, so each would return [].
+
+        The same tests as the detectors' early exits, fused into about ten numpy calls: on
+        the hot path the number of numpy calls, not arithmetic, is the guard's cost.
+        """
+        ins, en = self.instability, self.energy
+        now, before = cur.flat, prev.flat
+        delta = now - before
+        if not ((now * now) @ self._state_weight <= 1.0 and cur.max_depth <= self.contact_floor):
+            return False
+        # No coordinate moved over a third of its body's trigger (squared) => no body moved
+        # farther than its trigger; if one did, the exact per-body test decides.
+        if not (delta * delta * self._move_weight).max() <= 1.0 / 3.0 and bodies_to_check(
+                prev, cur, self.tunnelling).size:
+            return False
+        work = float((now[en.force] * en.work_gear) @ delta[en.work_index])
+        residual = cur.energy - prev.energy - work
+        if not residual <= (en.reset_tol_j if prev.after_reset else en.tol_j):
+            return False
+        if cur.warnings != prev.warnings:
+            return False
+        if abs(cur.time - prev.time - ins.step_time) > ins.time_tol:
+            return False
+        if isinstance(action, np.ndarray) and action.dtype.kind == "f" and not (
+                np.vdot(action, action) <= ins.huge_sq):
+            return False
+        if isinstance(observation, np.ndarray) and observation.dtype.kind == "f" and not (
+                np.vdot(observation, observation) <= ins.huge_sq):
+            return False
+        return reward is None or abs(reward) <= ins.huge  # type: ignore[no-any-return]
 
     def run(self, prev: Snapshot | None, cur: Snapshot, action: Any,
             observation: Any = None, reward: float | None = None) -> list[Violation]:
+        if (self._glance and prev is not None
+                and self.clean_at_a_glance(prev, cur, action, observation, reward)):
+            return []
+        return self.run_all(prev, cur, action, observation, reward)
+
+    def run_all(self, prev: Snapshot | None, cur: Snapshot, action: Any,
+                observation: Any = None, reward: float | None = None) -> list[Violation]:
+        """Every enabled detector, in causal order; no shortcut."""
         on = self._on
         found: list[Violation] = []
         if on[INSTABILITY]:
@@ -99,8 +163,8 @@ class DetectorSuite:
 class PhysicsGuard(gym.Wrapper):
     """Adds `info["violations"]` (a list of Violation, empty when clean) to every step.
 
-    It never changes observations, rewards or dynamics; it only reads MjData (and turns on
-    MuJoCo's energy computation, which does not alter the trajectory).
+    It never changes observations, rewards or dynamics: it reads MjData, and writes only
+    MjData.energy (an output nothing in the dynamics reads).
     """
 
     def __init__(self, env: gym.Env, config: GuardConfig | None = None) -> None:
@@ -110,11 +174,10 @@ class PhysicsGuard(gym.Wrapper):
         env_id = env_id_of(env)
         profile = self.guard_config.profile or shipped_profile(env_id) or Profile(
             model=env_id or "")
-        enable_energy(model)
         self.facts = ModelFacts.from_model(model, frame_skip, name=env_id or "")
-        self._reader = SnapshotReader(model, data)
         self.suite = DetectorSuite(self.facts, profile, self.guard_config,
                                    MujocoRays(model, data))
+        self._reader = SnapshotReader(model, data, contact_floor=self.suite.contact_floor)
         self.frame = 0
         self.snapshot: Snapshot | None = None
         self.counts: Counter[str] = Counter()

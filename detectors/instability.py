@@ -33,6 +33,7 @@ NONFINITE_SEVERITY = 1e300
 class InstabilityConfig:
     huge: float
     huge_sq: float
+    state: slice
     state_weight: NDArray[np.float64]  # 1/limit^2 per element of Snapshot.state
     velocity_limit: NDArray[np.float64]
     step_time: float
@@ -44,8 +45,8 @@ class InstabilityConfig:
         limit = facts.velocity_limit * profile.velocity_scale
         weight = np.full(facts.nq + facts.nv + facts.na + facts.nu, 1.0 / huge**2)
         weight[facts.nq : facts.nq + facts.nv] = np.maximum(1.0 / huge**2, 1.0 / limit**2)
-        return cls(huge, huge**2, weight, limit, facts.frame_skip * facts.timestep,
-                   0.5 * facts.timestep)
+        return cls(huge, huge**2, slice(0, len(weight)), weight, limit,
+                   facts.frame_skip * facts.timestep, 0.5 * facts.timestep)
 
 
 def _vector_peak(values: Any) -> float:
@@ -83,8 +84,9 @@ def _state_findings(cur: Snapshot, cfg: InstabilityConfig) -> list[Violation]:
             {"kind": "state", "where": where, "peak": peak, "limit": cfg.huge},
         ))
         return out
+    state = cur.flat[cfg.state]
     ratio = np.abs(cur.qvel) / cfg.velocity_limit
-    norm = float(np.sqrt(((cur.state * cur.state) @ cfg.state_weight)))
+    norm = float(np.sqrt((state * state) @ cfg.state_weight))
     i = int(ratio.argmax())
     out.append(Violation(
         INSTABILITY, cur.frame, max(norm, float(ratio[i])),
@@ -96,6 +98,20 @@ def _state_findings(cur: Snapshot, cfg: InstabilityConfig) -> list[Violation]:
     return out
 
 
+def _input_findings(cur: Snapshot, cfg: InstabilityConfig, sq_action: float,
+                    sq_observation: float) -> list[Violation]:
+    out = []
+    for label, sq in (("action", sq_action), ("observation", sq_observation)):
+        if not sq <= cfg.huge_sq:
+            peak = math.sqrt(sq) if math.isfinite(sq) else sq
+            out.append(Violation(
+                INSTABILITY, cur.frame, _severity(peak, cfg.huge),
+                f"non-finite or huge {label} (norm {peak:.4g}, limit {cfg.huge:.3g})",
+                {"kind": label, "norm": peak, "limit": cfg.huge},
+            ))
+    return out
+
+
 def instability(
     prev: Snapshot | None,
     cur: Snapshot,
@@ -104,21 +120,16 @@ def instability(
     observation: object = None,
     reward: object = None,
 ) -> list[Violation]:
-    state = cur.state
+    state = cur.flat[cfg.state]
     found: list[Violation] = []
     if not (state * state) @ cfg.state_weight <= 1.0:
         found = _state_findings(cur, cfg)
     huge_sq = cfg.huge_sq
-    for label, values in (("action", action), ("observation", observation)):
-        sq = _vector_peak(values)
-        if not sq <= huge_sq:
-            peak = math.sqrt(sq) if math.isfinite(sq) else sq
-            found.append(Violation(
-                INSTABILITY, cur.frame, _severity(peak, cfg.huge),
-                f"non-finite or huge {label} (norm {peak:.4g}, limit {cfg.huge:.3g})",
-                {"kind": label, "norm": peak, "limit": cfg.huge},
-            ))
-    if reward is not None and not abs(float(reward)) <= cfg.huge:  # type: ignore[arg-type]
+    sq_action = _vector_peak(action)
+    sq_observation = _vector_peak(observation)
+    if not (sq_action <= huge_sq and sq_observation <= huge_sq):
+        found += _input_findings(cur, cfg, sq_action, sq_observation)
+    if reward is not None and not abs(reward) <= cfg.huge:  # type: ignore[arg-type]
         value = float(reward)  # type: ignore[arg-type]
         found.append(Violation(
             INSTABILITY, cur.frame, _severity(abs(value), cfg.huge),

@@ -11,38 +11,64 @@ from detectors.findings import PENETRATION, Violation
 from detectors.profile import Profile
 from detectors.snapshot import ModelFacts, Snapshot
 
+GROUND, SOLID, SELF = 0, 1, 2
+CATEGORY_NAMES = ("ground contact", "contact", "self-contact")
+
+
+def pair_sizes(facts: ModelFacts) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+    """(depth scale, category) for every geom pair.
+
+    Two solids: the sum of their half-extents, the depth at which the contact normal flips
+    and MuJoCo starts pushing one geom out through the far side of the other. A solid on a
+    half-space (plane, height field): the solid's own half-extent, a depth of one half-extent
+    being a body sunk to its core. Self-contacts are solids in one kinematic tree.
+    """
+    t = facts.geom_thickness
+    t1, t2 = t[:, None], t[None, :]
+    ground = ~np.isfinite(t1) | ~np.isfinite(t2)
+    with np.errstate(invalid="ignore"):
+        solid_size = t1 + t2
+        ground_size = np.where(np.isfinite(t1), t1, t2)
+    size = np.where(ground, ground_size, solid_size)
+    size = np.where(np.isfinite(size), size, 0.0)  # plane on plane: never in contact
+    category = np.where(ground, GROUND, np.where(facts.same_tree, SELF, SOLID)).astype(np.int8)
+    return size, category
+
 
 @dataclass(frozen=True, eq=False)
 class PenetrationConfig:
-    """threshold[g1, g2] = max(floor, scale * thinner geom's half-extent) + overlap at qpos0.
+    """threshold[g1, g2] = max(floor, scale[category] * pair size) + overlap at qpos0.
 
-    Scaling to the thinner geom makes the threshold mean the same on every model: a depth of
-    `scale` half-extents drives one geom through the other's core. Self-contacts (both geoms in
-    one kinematic tree) get their own scale, since soft limbs pressing on each other are common.
-    Overlap present at the reference pose is what the model lets overlap, and is allowed.
+    Scaling to the geoms in contact makes one scale mean the same on every model (see
+    pair_sizes). Each category has its own scale: a thin wall lets a fast ball in deep before
+    it bounces, while a body sunk into the floor has nothing to flip it out. Overlap present
+    at the reference pose is what the model lets overlap, and is allowed.
     """
 
     threshold: NDArray[np.float64]
     min_threshold: float
-    same_tree: NDArray[np.bool_]
+    category: NDArray[np.int8]
     geom_names: tuple[str, ...]
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> PenetrationConfig:
-        thick = np.minimum(facts.geom_thickness[:, None], facts.geom_thickness[None, :])
-        scale = np.where(facts.same_tree, profile.penetration_self_scale,
-                         profile.penetration_scale)
-        with np.errstate(invalid="ignore"):
-            scaled = np.where(np.isfinite(thick), scale * thick, 0.0)
-        thr = np.maximum(profile.penetration_floor_m, scaled) + facts.initial_overlap
-        return cls(thr, float(thr.min()) if thr.size else 0.0, facts.same_tree,
-                   facts.geom_names)
+        size, category = pair_sizes(facts)
+        scales = np.array([profile.penetration_ground_scale, profile.penetration_solid_scale,
+                           profile.penetration_self_scale])
+        thr = np.maximum(profile.penetration_floor_m, scales[category] * size)
+        thr = thr + facts.initial_overlap
+        # Only pairs that can ever touch matter for the quick "nothing is deep enough" test.
+        reachable = thr[facts.collide]
+        floor = float(reachable.min()) if reachable.size else float("inf")
+        return cls(thr, floor, category, facts.geom_names)
 
 
-def penetration_ratios(cur: Snapshot, cfg: PenetrationConfig) -> NDArray[np.float64]:
-    """depth / threshold for each active contact."""
-    g = cur.contact_geom
-    return cur.contact_depth / cfg.threshold[g[:, 0], g[:, 1]]
+def penetration_ratios(
+    cur: Snapshot, cfg: PenetrationConfig
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int32]]:
+    """(depth / threshold, depth, geom pairs) for each kept active contact."""
+    depth, g = cur.active_contacts
+    return depth / cfg.threshold[g[:, 0], g[:, 1]], depth, g
 
 
 def penetration(
@@ -50,15 +76,16 @@ def penetration(
 ) -> list[Violation]:
     if cur.max_depth <= cfg.min_threshold:
         return []
-    depth = cur.contact_depth
-    ratio = penetration_ratios(cur, cfg)
+    ratio, depth, geoms = penetration_ratios(cur, cfg)
+    if not ratio.size:
+        return []
     i = int(ratio.argmax())
     worst = float(ratio[i])
     if not worst > 1.0:
         return []
-    g1, g2 = (int(x) for x in cur.contact_geom[i])
+    g1, g2 = (int(x) for x in geoms[i])
     thr = float(cfg.threshold[g1, g2])
-    kind = "self-contact" if cfg.same_tree[g1, g2] else "contact"
+    kind = CATEGORY_NAMES[int(cfg.category[g1, g2])]
     return [Violation(
         detector=PENETRATION,
         frame=cur.frame,
@@ -67,6 +94,6 @@ def penetration(
                  f"{depth[i] * 1000:.1f} mm beyond margin (threshold {thr * 1000:.1f} mm)"),
         evidence={"depth_m": float(depth[i]), "threshold_m": thr, "geoms": [g1, g2],
                   "geom_names": [cfg.geom_names[g1], cfg.geom_names[g2]],
-                  "self_contact": bool(cfg.same_tree[g1, g2]),
+                  "category": kind,
                   "contacts_over": int((ratio > 1.0).sum())},
     )]

@@ -11,7 +11,11 @@ from typing import Any
 
 from detectors.snapshot import ModelFacts
 
-DEFAULT_PENETRATION_SCALE = 2.0
+# Depth limits as multiples of the pair's size (detectors/penetration.py: pair_sizes). Solids
+# flip through each other at 1.0; a clean fast bounce off a thin wall measured 0.75.
+DEFAULT_GROUND_SCALE = 1.5
+DEFAULT_SOLID_SCALE = 0.9
+DEFAULT_SELF_SCALE = 0.9
 DEFAULT_PENETRATION_FLOOR_M = 0.005
 DEFAULT_HUGE = 1e8
 # Default energy tolerance: 1 J plus the work of lifting the whole model by 5 cm. Generous for
@@ -29,8 +33,9 @@ class Profile:
     model: str = ""
     source: str = "default"
     penetration_floor_m: float = DEFAULT_PENETRATION_FLOOR_M
-    penetration_scale: float = DEFAULT_PENETRATION_SCALE
-    penetration_self_scale: float = DEFAULT_PENETRATION_SCALE
+    penetration_ground_scale: float = DEFAULT_GROUND_SCALE
+    penetration_solid_scale: float = DEFAULT_SOLID_SCALE
+    penetration_self_scale: float = DEFAULT_SELF_SCALE
     energy_tol_j: float | None = None
     energy_reset_tol_j: float | None = None
     huge: float = DEFAULT_HUGE
@@ -38,7 +43,8 @@ class Profile:
     calibration: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("penetration_floor_m", "penetration_scale", "penetration_self_scale",
+        for name in ("penetration_floor_m", "penetration_ground_scale",
+                     "penetration_solid_scale", "penetration_self_scale",
                      "huge", "velocity_scale", "energy_tol_j", "energy_reset_tol_j"):
             value = getattr(self, name)
             if value is None and name.startswith("energy"):

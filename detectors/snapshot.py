@@ -22,66 +22,82 @@ WARN_NAMES: tuple[str, ...] = (
 )
 BAD_STATE_WARNINGS: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
 
-RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
 _PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 0, 1, 2, 3, 4, 5, 6
 
 
-class Snapshot(NamedTuple):
-    """Physics state after one env step (or a reset). Arrays are read-only copies.
+def _read_only(view: NDArray[np.float64]) -> NDArray[np.float64]:
+    view.flags.writeable = False
+    return view
 
-    One copy of MjData's state vectors (`flat`, sliced by `layout`) keeps the read to a few
-    numpy calls; the named views are properties. `energy` is MuJoCo's potential + kinetic energy
-    as mj_step leaves it (see detectors/energy.py for which instant that describes), and
-    `actuator_length`/`actuator_force` describe the same instant. `contact_depth` is the
-    penetration beyond the pair's margin (positive = overlapping) of the contacts MuJoCo treats
-    as active; `max_depth` is its maximum (0 without contacts). `warnings` are MjData's
+
+class Snapshot(NamedTuple):
+    """Physics state after one env step (or a reset). Immutable: a tuple over private copies.
+
+    One copy of MjData's vectors (`flat`, cut by `layout` into qpos | qvel | act | ctrl |
+    actuator_length | actuator_force | energy (potential, kinetic) | body positions) keeps the
+    read to a few numpy calls. The named parts are read-only views; the detectors read `flat`
+    directly (never writing it), since a writeable flag costs as much as a detector check.
+    `energy` is MuJoCo's potential + kinetic energy (detectors/energy.py says for which
+    instant), and the actuator values describe the same instant. `contact_depth` is the
+    penetration beyond the pair's margin (positive = overlapping) of the contacts deeper than
+    the reader's `contact_floor`, with their geoms and MuJoCo's exclude flag (0 = active);
+    `max_depth` is the deepest of all contacts (0 without contacts). `warnings` are MjData's
     warning counters as raw bytes, so that comparing two snapshots is one bytes comparison.
     """
 
     frame: int
     time: float
+    energy: float
     flat: NDArray[np.float64]
-    layout: tuple[int, int, int, int, int, int]
+    layout: tuple[int, ...]
+    max_depth: float
     contact_depth: NDArray[np.float64]
     contact_geom: NDArray[np.int32]
-    max_depth: float
-    body_pos: NDArray[np.float64]
+    contact_exclude: NDArray[np.int32]
     warnings: bytes
     after_reset: bool
 
     @property
     def qpos(self) -> NDArray[np.float64]:
-        return self.flat[: self.layout[0]]
+        return _read_only(self.flat[: self.layout[0]])
 
     @property
     def qvel(self) -> NDArray[np.float64]:
-        return self.flat[self.layout[0] : self.layout[1]]
+        return _read_only(self.flat[self.layout[0] : self.layout[1]])
 
     @property
     def act(self) -> NDArray[np.float64]:
-        return self.flat[self.layout[1] : self.layout[2]]
+        return _read_only(self.flat[self.layout[1] : self.layout[2]])
 
     @property
     def ctrl(self) -> NDArray[np.float64]:
-        return self.flat[self.layout[2] : self.layout[3]]
+        return _read_only(self.flat[self.layout[2] : self.layout[3]])
 
     @property
     def state(self) -> NDArray[np.float64]:
-        """qpos|qvel|act|ctrl in one array, for one-call finiteness checks."""
-        return self.flat[: self.layout[3]]
+        """qpos | qvel | act | ctrl in one array."""
+        return _read_only(self.flat[: self.layout[3]])
 
     @property
     def actuator_length(self) -> NDArray[np.float64]:
-        return self.flat[self.layout[3] : self.layout[4]]
+        return _read_only(self.flat[self.layout[3] : self.layout[4]])
 
     @property
     def actuator_force(self) -> NDArray[np.float64]:
-        return self.flat[self.layout[4] : self.layout[5]]
+        return _read_only(self.flat[self.layout[4] : self.layout[5]])
 
     @property
-    def energy(self) -> float:
-        g = self.layout[5]
-        return float(self.flat[g] + self.flat[g + 1])
+    def body_pos(self) -> NDArray[np.float64]:
+        """World positions of the body frames, (nbody, 3)."""
+        return _read_only(self.flat[self.layout[6] :].reshape(-1, 3))
+
+    @property
+    def active_contacts(self) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """(depth, geom pairs) of the kept contacts that MuJoCo treats as constraints."""
+        if not self.contact_exclude.any():
+            return self.contact_depth, self.contact_geom
+        keep = self.contact_exclude == 0
+        return self.contact_depth[keep], self.contact_geom[keep]
 
     @property
     def warning_counts(self) -> NDArray[np.int32]:
@@ -125,7 +141,8 @@ def _collision_mask(model: mujoco.MjModel) -> NDArray[np.bool_]:
             (body[:, None] == b2) & (body[None, :] == b1)
         )
         mask &= ~pair
-    for g1, g2 in zip(model.pair_geom1[: model.npair], model.pair_geom2[: model.npair], strict=True):
+    pairs = zip(model.pair_geom1[: model.npair], model.pair_geom2[: model.npair], strict=True)
+    for g1, g2 in pairs:
         mask[g1, g2] = mask[g2, g1] = True
     np.fill_diagonal(mask, False)
     return mask
@@ -144,6 +161,20 @@ def _velocity_limits(model: mujoco.MjModel) -> NDArray[np.float64]:
         adr = model.jnt_dofadr[j]
         linear[adr : adr + 3] = True
     return np.where(linear, max(model.stat.extent, 1.0) / h, 2 * math.pi / h)
+
+
+def _actuator_joints(model: mujoco.MjModel) -> tuple[tuple[int, float], ...]:
+    """For each actuator driving one hinge or slide joint: (its qpos index, gear); else -1."""
+    out = []
+    scalar_joints = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+    for i in range(model.nu):
+        joint = int(model.actuator_trnid[i, 0])
+        if (model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT and joint >= 0
+                and model.jnt_type[joint] in scalar_joints):
+            out.append((int(model.jnt_qposadr[joint]), float(model.actuator_gear[i, 0])))
+        else:
+            out.append((-1, 1.0))
+    return tuple(out)
 
 
 def _initial_overlap(model: mujoco.MjModel, thickness_pairs: int) -> NDArray[np.float64]:
@@ -167,7 +198,6 @@ class ModelFacts:
     name: str
     timestep: float
     frame_skip: int
-    integrator: int
     nq: int
     nv: int
     na: int
@@ -187,6 +217,7 @@ class ModelFacts:
     velocity_limit: NDArray[np.float64]
     body_names: tuple[str, ...]
     geom_names: tuple[str, ...]
+    actuator_joint: tuple[tuple[int, float], ...]  # (qpos index or -1, gear) per actuator
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, frame_skip: int = 1, name: str = "") -> ModelFacts:
@@ -210,7 +241,6 @@ class ModelFacts:
             name=name or model.names.split(b"\0", 1)[0].decode(),
             timestep=float(model.opt.timestep),
             frame_skip=int(frame_skip),
-            integrator=int(model.opt.integrator),
             nq=model.nq, nv=model.nv, na=model.na, nu=model.nu,
             nbody=model.nbody, ngeom=model.ngeom,
             total_mass=float(model.body_mass.sum()),
@@ -226,54 +256,76 @@ class ModelFacts:
             velocity_limit=_velocity_limits(model),
             body_names=tuple(model.body(i).name or f"body{i}" for i in range(model.nbody)),
             geom_names=tuple(model.geom(i).name or f"geom{i}" for i in range(model.ngeom)),
+            actuator_joint=_actuator_joints(model),
         )
-
-
-def enable_energy(model: mujoco.MjModel) -> None:
-    """Make mj_forward fill MjData.energy. It does not change the trajectory."""
-    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
 
 
 _EMPTY_F = np.zeros(0)
 _EMPTY_F.flags.writeable = False
 _EMPTY_G = np.zeros((0, 2), dtype=np.int32)
 _EMPTY_G.flags.writeable = False
+_EMPTY_I = np.zeros(0, dtype=np.int32)
+_EMPTY_I.flags.writeable = False
+
+
+def snapshot_layout(nq: int, nv: int, na: int, nu: int) -> tuple[int, ...]:
+    """Cut points of Snapshot.flat; the body positions run from the last one to the end."""
+    return tuple(int(x) for x in np.cumsum((nq, nv, na, nu, nu, nu, 2)))
 
 
 class SnapshotReader:
-    """Reads one MjData into Snapshots; holds cached views, so build one per (model, data)."""
+    """Reads one MjData into Snapshots; holds cached views, so build one per (model, data).
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    `contact_floor`: contacts no deeper than this (m) are left out of the snapshot, since no
+    detector looks at them; the deepest contact is always reported in `max_depth`.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
+                 contact_floor: float = -math.inf) -> None:
+        self._model = model
         self._data = data
-        self._parts = (data.qpos, data.qvel, data.act, data.ctrl,
-                       data.actuator_length, data.actuator_force, data.energy)
-        sizes = (model.nq, model.nv, model.na, model.nu, model.nu, model.nu)
-        self._layout = tuple(int(x) for x in np.cumsum(sizes))
-        self._xpos = data.xpos
+        self._energy = data.energy
+        self._parts = (data.qpos, data.qvel, data.act, data.ctrl, data.actuator_length,
+                       data.actuator_force, data.energy, data.xpos.reshape(-1))
+        if not np.shares_memory(self._parts[-1], data.xpos):
+            raise TypeError("MjData.xpos is not contiguous; cannot take a flat view of it")
+        self._layout = snapshot_layout(model.nq, model.nv, model.na, model.nu)
         self._warning = data.warning.number
         if self._warning.dtype != np.int32:
             raise TypeError(f"MjData.warning.number has dtype {self._warning.dtype}, not int32")
+        # The contact list wrapper reads ncon on every field access, so one can be kept; its
+        # field arrays are views into MjData's arena and must be copied.
+        self._contact = data.contact
+        self.contact_floor = contact_floor
+        # With one margin and one gap for every geom and no explicit pairs, every contact's
+        # includemargin is the same number, and the deepest contact is one min() away.
+        same = (model.npair == 0 and np.ptp(model.geom_margin) == 0
+                and np.ptp(model.geom_gap) == 0) if model.ngeom else False
+        self._uniform_margin = (float(2 * (model.geom_margin[0] - model.geom_gap[0]))
+                                if same else None)
 
     def read(self, frame: int, after_reset: bool = False) -> Snapshot:
-        d = self._data
+        d, m = self._data, self._model
+        # MuJoCo fills MjData.energy inside every substep only when mjENBL_ENERGY is set (3-4%
+        # of env.step); two calls once per env step, from the kinematics and mass matrix that
+        # mj_step left, give the same residual tails (measured on the eleven v5 envs). They
+        # write only MjData.energy, an output nothing in the dynamics reads.
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
         flat = np.concatenate(self._parts)
-        flat.flags.writeable = False
+        depth, geom, exclude, max_depth = _EMPTY_F, _EMPTY_G, _EMPTY_I, 0.0
         if d.ncon:
-            con = d.contact
-            depth = con.includemargin - con.dist
-            geom = con.geom
-            active = con.exclude == 0
-            if not active.all():
-                depth, geom = depth[active], geom[active]
-            max_depth = float(depth.max()) if depth.size else 0.0
-            depth.flags.writeable = False
-            geom.flags.writeable = False
-        else:
-            depth, geom, max_depth = _EMPTY_F, _EMPTY_G, 0.0
-        body_pos = self._xpos.copy()
-        body_pos.flags.writeable = False
-        return Snapshot(frame, d.time, flat, self._layout, depth, geom, max_depth, body_pos,
-                        self._warning.tobytes(), after_reset)
+            con = self._contact
+            if self._uniform_margin is None:
+                max_depth = float((con.includemargin - con.dist).max())
+            else:
+                max_depth = self._uniform_margin - float(con.dist.min())
+            if max_depth > self.contact_floor:
+                all_depth = con.includemargin - con.dist
+                keep = all_depth > self.contact_floor
+                depth, geom, exclude = all_depth[keep], con.geom[keep], con.exclude[keep]
+        return Snapshot(frame, d.time, float(self._energy.sum()), flat, self._layout,
+                        max_depth, depth, geom, exclude, self._warning.tobytes(), after_reset)
 
 
 class RayCaster(Protocol):

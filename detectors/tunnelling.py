@@ -1,10 +1,11 @@
 """tunnelling: a body whose path between two snapshots crosses a geom it can collide with.
 
-A body can only skip past a geom without touching it if it moved more than its own diameter
-in one step, so rays are cast only for such bodies, and for bodies whose contact is deeper than
-their own half-extent (soft contact letting them sink through). The ray runs from the body's
-previous position to its current one; a crossing of a collidable geom's surface means the body
-went through the geom or ended inside it.
+The ray runs from the body's previous position to its current one; a crossing of a collidable
+geom's surface means the body went through the geom or ended inside it. Two cheap prefilters
+decide when rays are cast: a body's centre can only jump clean over a geom if it moved more
+than that geom's thickness (twice the thinnest solid half-extent among the geoms it can
+collide with), and it can only end inside a geom if its contact is at least as deep as its
+own half-extent (soft contact letting it sink through). Half-spaces cannot be jumped over.
 """
 
 from __future__ import annotations
@@ -16,8 +17,7 @@ from numpy.typing import NDArray
 
 from detectors.findings import TUNNELLING, Violation
 from detectors.profile import Profile
-from detectors.snapshot import ModelFacts, RayCaster, Snapshot
-
+from detectors.snapshot import ModelFacts, RayCaster, Snapshot, snapshot_layout
 
 _NONE = np.zeros(0, dtype=np.intp)
 
@@ -25,7 +25,10 @@ _NONE = np.zeros(0, dtype=np.intp)
 @dataclass(frozen=True, eq=False)
 class TunnellingConfig:
     move_sq: NDArray[np.float64]  # squared displacement that triggers rays, per body
-    quick_sq: float  # min(move_sq) / 3: below it on every coordinate, no body can trigger
+    # Per coordinate of the flat body positions, 1 / move_sq of its body: a body that moved
+    # farther than its trigger has a coordinate whose weighted square exceeds 1/3.
+    inv_move_sq: NDArray[np.float64]
+    positions: slice  # where Snapshot.flat holds the body positions
     min_thickness: float  # no contact shallower than this is deep for any geom
     body_size: NDArray[np.float64]
     geom_thickness: NDArray[np.float64]
@@ -36,29 +39,31 @@ class TunnellingConfig:
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> TunnellingConfig:
-        diameter = 2.0 * facts.body_size
-        movable = np.array([c.size > 0 for c in facts.body_candidates])
-        movable[0] = False  # the world body never moves
-        move_sq = np.where(movable, diameter**2, np.inf)
-        quick = float(move_sq.min()) / 3.0 if move_sq.size else np.inf
+        thick = facts.geom_thickness
+        jump = np.array([2.0 * float(thick[c].min()) if c.size else np.inf
+                         for c in facts.body_candidates])
+        jump[0] = np.inf  # the world body never moves
+        move_sq = jump**2
+        inv = np.repeat(1.0 / move_sq, 3)
+        where = slice(snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu)[-1], None)
         finite = facts.geom_thickness[np.isfinite(facts.geom_thickness)]
         min_thick = float(finite.min()) if finite.size else np.inf
-        return cls(move_sq, quick, min_thick, facts.body_size, facts.geom_thickness, facts.geom_body, facts.body_candidates,
-                   facts.body_names, facts.geom_names)
+        return cls(move_sq, inv, where, min_thick, facts.body_size, facts.geom_thickness,
+                   facts.geom_body, facts.body_candidates, facts.body_names, facts.geom_names)
 
 
 def bodies_to_check(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> NDArray[np.intp]:
-    disp = cur.body_pos - prev.body_pos
+    disp = cur.flat[cfg.positions] - prev.flat[cfg.positions]
     disp *= disp
-    if disp.max() > cfg.quick_sq:
-        moved = disp.sum(axis=1) > cfg.move_sq
+    if (disp * cfg.inv_move_sq).max() > 1.0 / 3.0:  # see DetectorSuite.clean_at_a_glance
+        moved = disp.reshape(-1, 3).sum(axis=1) > cfg.move_sq
     elif cur.max_depth > cfg.min_thickness:
-        moved = np.zeros(len(disp), dtype=bool)
+        moved = np.zeros(len(cfg.move_sq), dtype=bool)
     else:
         return _NONE
     if cur.max_depth > cfg.min_thickness:
-        geom = cur.contact_geom
-        deep = cur.contact_depth[:, None] > cfg.geom_thickness[geom]
+        depth, geom = cur.active_contacts
+        deep = depth[:, None] >= cfg.geom_thickness[geom]
         if deep.any():
             moved[cfg.geom_body[geom[deep]]] = True
             moved[0] = False
@@ -72,12 +77,18 @@ def tunnelling(
     if prev is None:
         return []
     found: list[Violation] = []
-    for b in bodies_to_check(prev, cur, cfg):
-        start, end = prev.body_pos[b], cur.body_pos[b]
+    check = bodies_to_check(prev, cur, cfg)
+    if not check.size:
+        return found
+    before, after = prev.body_pos, cur.body_pos
+    for b in check:
+        start, end = before[b], after[b]
+        moved = float(np.linalg.norm(end - start))
+        if moved == 0.0:  # a static body in deep contact: the other body is the one to check
+            continue
         geom, fraction = rays.first_hit(start, end, cfg.candidates[b])
         if geom < 0:
             continue
-        moved = float(np.linalg.norm(end - start))
         found.append(Violation(
             detector=TUNNELLING,
             frame=cur.frame,

@@ -1,0 +1,111 @@
+"""calibrate(env, steps): thresholds from clean running of one model, saved as a Profile.
+
+Each detector's measure is recorded over clean random-action and zero-action steps (reset
+steps kept apart), and the profile's threshold is the observed maximum times a safety margin.
+Penetration thresholds are only ever loosened (a deeper clean contact than the default allows),
+since a policy that has learned to move lands harder than random actions do. The energy
+tolerance is fitted both ways, with a wider margin, because the model-derived default is
+deliberately loose for unknown models; it never goes below DEFAULT_ENERGY_FLOOR_J.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from detectors.energy import energy_residual
+from detectors.guard import GuardConfig, PhysicsGuard, env_id_of
+from detectors.penetration import GROUND, SELF, SOLID, pair_sizes
+from detectors.profile import DEFAULT_ENERGY_FLOOR_J, Profile
+
+
+@dataclass
+class _Maxima:
+    energy: float = -math.inf
+    energy_reset: float = -math.inf
+    # per category (ground, solid, self): max of depth / pair size, excluding qpos0 overlap
+    penetration: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    steps: int = 0
+    resets: int = 0
+    flagged: dict[str, int] = field(default_factory=dict)
+
+
+def _observe(guard: PhysicsGuard, prev: Any, cur: Any, seen: _Maxima, sizes: Any) -> None:
+    residual, _ = energy_residual(prev, cur, guard.suite.energy)
+    if prev.after_reset:
+        seen.energy_reset = max(seen.energy_reset, residual)
+        seen.resets += 1
+    else:
+        seen.energy = max(seen.energy, residual)
+    depth, geoms = cur.active_contacts
+    if depth.size:
+        g1, g2 = geoms[:, 0], geoms[:, 1]
+        size, category = sizes
+        excess = depth - guard.facts.initial_overlap[g1, g2]
+        pair = size[g1, g2]
+        ratio = np.where(pair > 0, excess / np.where(pair > 0, pair, 1.0), 0.0)
+        kind = category[g1, g2]
+        for k in range(3):
+            mine = ratio[kind == k]
+            if mine.size:
+                seen.penetration[k] = max(seen.penetration[k], float(mine.max()))
+
+
+def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
+              energy_margin: float = 3.0, zero_action_share: float = 0.2) -> Profile:
+    """Run `steps` clean steps of `env` (random actions, then zero actions) and fit a Profile."""
+    if steps < 10:
+        raise ValueError(f"calibrate: steps must be >= 10, got {steps}")
+    if not margin >= 1.0:
+        raise ValueError(f"calibrate: margin must be >= 1, got {margin}")
+    if not energy_margin >= 1.0:
+        raise ValueError(f"calibrate: energy_margin must be >= 1, got {energy_margin}")
+    if not 0.0 <= zero_action_share <= 1.0:
+        raise ValueError(f"calibrate: zero_action_share must be in [0, 1], got {zero_action_share}")
+    env_id = env_id_of(env) or ""
+    base = Profile(model=env_id)
+    # Read-only guard: the detectors' raw measures are needed, not their verdicts, so the
+    # shortcut is turned off by running every detector (extra=() keeps the default set).
+    guard = PhysicsGuard(env, GuardConfig(profile=base))
+    rng = np.random.default_rng(seed)
+    space = env.action_space
+    guard.action_space.seed(int(rng.integers(2**31)))
+    seen = _Maxima()
+    sizes = pair_sizes(guard.facts)
+    zero_from = int(steps * (1.0 - zero_action_share))
+    guard.reset(seed=int(rng.integers(2**31)))
+    for i in range(steps):
+        action = space.sample() if i < zero_from else np.zeros(space.shape, dtype=space.dtype)
+        prev = guard.snapshot
+        _, _, terminated, truncated, info = guard.step(action)
+        _observe(guard, prev, guard.snapshot, seen, sizes)
+        for v in info["violations"]:
+            seen.flagged[v.detector] = seen.flagged.get(v.detector, 0) + 1
+        seen.steps += 1
+        if terminated or truncated or i == zero_from - 1:
+            guard.reset(seed=int(rng.integers(2**31)))
+    energy_tol = max(DEFAULT_ENERGY_FLOOR_J, energy_margin * seen.energy)
+    reset_tol = max(energy_tol, energy_margin * seen.energy_reset)
+    return Profile(
+        model=env_id,
+        source="calibrated",
+        penetration_ground_scale=max(base.penetration_ground_scale,
+                                     margin * seen.penetration[GROUND]),
+        penetration_solid_scale=max(base.penetration_solid_scale,
+                                    margin * seen.penetration[SOLID]),
+        penetration_self_scale=max(base.penetration_self_scale, margin * seen.penetration[SELF]),
+        energy_tol_j=float(energy_tol),
+        energy_reset_tol_j=float(reset_tol),
+        calibration={
+            "steps": seen.steps, "episodes": seen.resets, "seed": seed, "margin": margin,
+            "energy_margin": energy_margin,
+            "max_energy_residual_j": seen.energy, "max_reset_residual_j": seen.energy_reset,
+            "max_depth_over_pair_size": dict(zip(("ground", "solid", "self"),
+                                                 seen.penetration, strict=True)),
+            "default_flags_during_calibration": seen.flagged,
+        },
+    )

@@ -1,0 +1,174 @@
+"""Each detector on hand-built snapshots: no MuJoCo involved."""
+
+import math
+
+import numpy as np
+
+from detectors.energy import EnergyConfig, energy
+from detectors.instability import NONFINITE_SEVERITY, InstabilityConfig, instability
+from detectors.penetration import PenetrationConfig, penetration
+from detectors.snapshot import snapshot_layout
+from detectors.tunnelling import TunnellingConfig, tunnelling
+from tests.detectors.helpers import make_snapshot
+
+
+def _energy_cfg(tol=1.0, reset_tol=10.0):
+    # one actuator acting on qpos[0] with gear 2; flat = qpos qvel ctrl length force E E ...
+    return EnergyConfig(tol, reset_tol, slice(4, 5), np.array([0]), np.array([2.0]))
+
+
+def test_energy_gain_matching_actuator_work_is_clean():
+    cfg = _energy_cfg()
+    prev = make_snapshot(qpos=[0.0], qvel=[0.0], length=[0.0], force=[5.0], energy=1.0)
+    # work = 5 N * gear 2 * 0.3 m = 3 J, energy rose 3.5 J: residual 0.5 <= 1
+    cur = make_snapshot(qpos=[0.3], qvel=[0.0], length=[0.6], force=[5.0], energy=4.5)
+    assert energy(prev, cur, None, cfg) == []
+
+
+def test_energy_from_nowhere_is_flagged_with_values():
+    cfg = _energy_cfg()
+    prev = make_snapshot(qpos=[0.0], length=[0.0], force=[5.0], energy=1.0)
+    cur = make_snapshot(qpos=[0.3], length=[0.6], force=[5.0], energy=9.0)
+    (v,) = energy(prev, cur, None, cfg)
+    assert v.detector == "energy"
+    assert math.isclose(v.evidence["residual_j"], 5.0)
+    assert math.isclose(v.severity, 5.0)
+    assert "residual +5.000 J" in v.message
+
+
+def test_energy_loss_is_never_flagged():
+    cfg = _energy_cfg()
+    prev = make_snapshot(energy=100.0, length=[0.0], force=[0.0])
+    cur = make_snapshot(energy=1.0, length=[0.0], force=[0.0])
+    assert energy(prev, cur, None, cfg) == []
+
+
+def test_energy_after_reset_uses_reset_tolerance():
+    cfg = _energy_cfg(tol=1.0, reset_tol=10.0)
+    prev = make_snapshot(energy=0.0, length=[0.0], force=[0.0], after_reset=True)
+    cur = make_snapshot(energy=5.0, length=[0.0], force=[0.0])
+    assert energy(prev, cur, None, cfg) == []
+    cur = make_snapshot(energy=12.0, length=[0.0], force=[0.0])
+    (v,) = energy(prev, cur, None, cfg)
+    assert v.evidence["after_reset"] is True and math.isclose(v.severity, 1.2)
+
+
+def _instability_cfg(nq=1, nv=1, nu=0, limit=10.0):
+    weight = np.full(nq + nv + nu, 1e-16)
+    weight[nq:nq + nv] = 1.0 / limit**2
+    return InstabilityConfig(1e8, 1e16, slice(0, nq + nv + nu), weight,
+                             np.full(nv, limit), 0.01, 0.001)
+
+
+def test_instability_clean_state():
+    cfg = _instability_cfg()
+    prev = make_snapshot(time=0.0)
+    cur = make_snapshot(time=0.01, qpos=[1.0], qvel=[5.0])
+    assert instability(prev, cur, np.zeros(2), cfg, np.ones(3), 1.0) == []
+
+
+def test_instability_nan_in_state_action_observation_reward():
+    cfg = _instability_cfg()
+    prev = make_snapshot(time=0.0)
+    cur = make_snapshot(time=0.01, qpos=[math.nan], qvel=[0.0])
+    found = instability(prev, cur, np.array([math.nan]), cfg, np.array([math.inf]), math.nan)
+    kinds = [v.evidence["kind"] for v in found]
+    assert kinds == ["state", "action", "observation", "reward"]
+    assert found[0].evidence["where"] == {"qpos": [0]}
+    assert all(v.severity == NONFINITE_SEVERITY for v in found)
+
+
+def test_instability_huge_but_finite_state():
+    cfg = _instability_cfg()
+    cur = make_snapshot(time=0.01, qpos=[3e14], qvel=[0.0])
+    (v,) = instability(make_snapshot(time=0.0), cur, None, cfg)
+    assert v.evidence["kind"] == "state" and math.isclose(v.severity, 3e6)
+
+
+def test_instability_velocity_beyond_limit():
+    cfg = _instability_cfg(limit=10.0)
+    cur = make_snapshot(time=0.01, qvel=[25.0])
+    (v,) = instability(make_snapshot(time=0.0), cur, None, cfg)
+    assert v.evidence["kind"] == "velocity" and v.evidence["dof"] == 0
+    assert math.isclose(v.severity, 2.5)
+
+
+def test_instability_silent_reset_seen_in_time_and_counters():
+    cfg = _instability_cfg()
+    prev = make_snapshot(time=1.50)
+    cur = make_snapshot(time=0.004, warnings=(0, 0, 0, 0, 1, 0, 0, 0))
+    found = instability(prev, cur, None, cfg)
+    assert [v.evidence["kind"] for v in found] == ["auto_reset", "warning"]
+    assert found[1].evidence["warnings"] == {"BADQVEL": 1}
+
+
+def _two_geom_penetration_cfg(threshold=0.01):
+    thr = np.array([[threshold, threshold], [threshold, threshold]])
+    return PenetrationConfig(thr, threshold, np.ones((2, 2), np.int8), ("floor", "foot"))
+
+
+def test_penetration_within_threshold_is_clean():
+    cfg = _two_geom_penetration_cfg()
+    cur = make_snapshot(contact_depth=[0.004, 0.009], contact_geom=[[0, 1], [0, 1]])
+    assert penetration(None, cur, None, cfg) == []
+
+
+def test_penetration_reports_deepest_contact():
+    cfg = _two_geom_penetration_cfg()
+    cur = make_snapshot(contact_depth=[0.004, 0.03, 0.02], contact_geom=[[0, 1]] * 3)
+    (v,) = penetration(None, cur, None, cfg)
+    assert math.isclose(v.severity, 3.0)
+    assert v.evidence["contacts_over"] == 2 and v.evidence["geom_names"] == ["floor", "foot"]
+
+
+class SlabRays:
+    """A wall occupying 0.295 <= x <= 0.305, as geom 1."""
+
+    def first_hit(self, origin, end, geoms):
+        lo, hi = 0.295, 0.305
+        x0, x1 = origin[0], end[0]
+        if x0 == x1:
+            return -1, math.inf
+        for face in (lo, hi) if x1 > x0 else (hi, lo):
+            t = (face - x0) / (x1 - x0)
+            if 0 <= t <= 1 and not lo < x0 < hi:
+                return 1, t
+        return -1, math.inf
+
+
+def _ball_tunnelling_cfg():
+    # bodies: world (0), ball (1); geoms: ball (0, body 1), wall (1, body 0)
+    move_sq = np.array([np.inf, 0.01**2])
+    positions = slice(snapshot_layout(1, 1, 0, 0)[-1], None)
+    return TunnellingConfig(move_sq, np.repeat(1 / move_sq, 3), positions, 0.005,
+                            np.array([np.inf, 0.02]), np.array([0.02, 0.005]),
+                            np.array([1, 0], np.int32),
+                            (np.zeros(0, np.int32), np.array([1], np.int32)),
+                            ("world", "ball"), ("ball", "wall"))
+
+
+def _ball_at(x, frame=1):
+    return make_snapshot(frame=frame, qpos=[x], qvel=[0.0],
+                         body_pos=[[0.0, 0.0, 0.0], [x, 0.0, 0.0]])
+
+
+def test_tunnelling_flags_a_jump_through_the_wall():
+    found = tunnelling(_ball_at(0.25), _ball_at(0.36), None, _ball_tunnelling_cfg(), SlabRays())
+    (v,) = found
+    assert v.detector == "tunnelling" and v.evidence["body_name"] == "ball"
+    assert math.isclose(v.evidence["fraction"], (0.295 - 0.25) / 0.11)
+
+
+def test_tunnelling_ignores_slow_motion_and_motion_that_misses():
+    cfg, rays = _ball_tunnelling_cfg(), SlabRays()
+    assert tunnelling(_ball_at(0.25), _ball_at(0.255), None, cfg, rays) == []
+    assert tunnelling(_ball_at(0.10), _ball_at(0.25), None, cfg, rays) == []
+
+
+def test_tunnelling_prefilter_skips_rays_when_nothing_moved_far():
+    class Exploding:
+        def first_hit(self, *args):
+            raise AssertionError("a ray was cast although no body moved far")
+
+    assert tunnelling(_ball_at(0.25), _ball_at(0.252), None, _ball_tunnelling_cfg(),
+                      Exploding()) == []
