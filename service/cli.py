@@ -6,6 +6,11 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from pydantic import ValidationError
+
+from service.errors import SimguardError
+from service.train_cli import add_subcommands
+
 
 def _cmd_scan(args: argparse.Namespace) -> int:
     from service.scan import scan
@@ -25,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--zero-actions", action="store_true", help="step with zero actions")
     p.set_defaults(func=_cmd_scan)
+    add_subcommands(sub)
     return parser
 
 
@@ -33,7 +39,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, SimguardError, ValidationError) as exc:
         print(f"simguard {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -73,7 +73,7 @@ class Run:
         try:
             run = cls(config, storage)
         except BaseException:
-            storage.close()
+            storage.discard()
             raise
         storage.put_weights(0, run.learner.policy_tensors())
         run._checkpoint("create")

@@ -12,6 +12,7 @@ import fcntl
 import json
 import os
 import secrets
+import shutil
 import sqlite3
 import time
 from collections.abc import Iterable, Sequence
@@ -92,6 +93,13 @@ class Storage:
         st._remove_orphans()
         conn.execute("UPDATE runs SET status='open' WHERE id=?", (run_id,))
         return st, row[0], row[1]
+
+    def discard(self) -> None:
+        """Undo `create` after the run could not be built (e.g. an unknown env id)."""
+        self.conn.execute("DELETE FROM runs WHERE id=?", (self.run_id,))
+        self.conn.close()
+        os.close(self._lock)
+        shutil.rmtree(self.root, ignore_errors=True)
 
     def close(self) -> None:
         self.conn.execute("UPDATE runs SET status='closed' WHERE id=?", (self.run_id,))

@@ -1,0 +1,47 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from service.cli import main
+
+SMALL = ["--replay-capacity", "400", "--block-size", "100", "--hidden-sizes", "16",
+         "--learning-starts", "50", "--batch-size", "16"]
+
+
+def run_id_of(out: str) -> str:
+    return out.split()[1]
+
+
+def test_train_runs_restore_on_one_data_dir(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    data = str(tmp_path / "data")
+    assert main(["train", "CartPole-v1", "--frames", "450", "--data-dir", data, *SMALL]) == 0
+    out, err = capsys.readouterr()
+    run = run_id_of(out)
+    assert "frame 450" in out and "fps" in err and "violations 0" in err
+    assert main(["runs", "--data-dir", data]) == 0
+    table = capsys.readouterr().out
+    assert run in table and "CartPole-v1" in table and "450" in table
+    assert main(["restore", run, "--frame", "250", "--data-dir", data]) == 0
+    assert "to frame 200 (exact, checkpoint 200)" in capsys.readouterr().out
+    assert main(["restore", run, "--frame", "150", "--mode", "paper", "--data-dir", data]) == 0
+    assert "case" in capsys.readouterr().out
+    assert main(["train", "CartPole-v1", "--frames", "100", "--resume", run,
+                 "--data-dir", data]) == 0
+    assert "frame 250" in capsys.readouterr().out
+
+
+def test_bad_input_is_a_clear_error(tmp_path: Path,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    data = str(tmp_path / "data")
+    assert main(["train", "CartPole-v1", "--frames", "10", "--data-dir", data,
+                 "--gamma", "2"]) == 2
+    assert "gamma" in capsys.readouterr().err
+    assert main(["train", "NoSuchEnv-v0", "--frames", "10", "--data-dir", data]) == 2
+    assert "env_id='NoSuchEnv-v0'" in capsys.readouterr().err
+    assert main(["runs", "--data-dir", data]) == 0
+    assert "NoSuchEnv" not in capsys.readouterr().out  # a failed create leaves nothing
+    assert main(["restore", "nope", "--frame", "1", "--data-dir", data]) == 2
+    assert "run 'nope' not found" in capsys.readouterr().err
