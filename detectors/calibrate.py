@@ -68,9 +68,8 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         raise ValueError(f"calibrate: zero_action_share must be in [0, 1], got {zero_action_share}")
     env_id = env_id_of(env) or ""
     base = Profile(model=env_id)
-    # Read-only guard: the detectors' raw measures are needed, not their verdicts, so the
-    # shortcut is turned off by running every detector (extra=() keeps the default set).
-    guard = PhysicsGuard(env, GuardConfig(profile=base))
+    # The detectors' raw measures are needed, not only their verdicts: keep every contact.
+    guard = PhysicsGuard(env, GuardConfig(profile=base, keep_all_contacts=True))
     rng = np.random.default_rng(seed)
     space = env.action_space
     guard.action_space.seed(int(rng.integers(2**31)))

@@ -42,6 +42,9 @@ class GuardConfig:
     profile: Profile | None = None
     detectors: tuple[str, ...] = DETECTOR_ORDER
     extra: tuple[ExtraDetector, ...] = field(default_factory=tuple)
+    # Snapshots normally leave out contacts too shallow for any detector; calibration and
+    # extra detectors need them all.
+    keep_all_contacts: bool = False
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -89,7 +92,8 @@ class DetectorSuite:
             floors.append(self.penetration.min_threshold)
         if self._on[TUNNELLING]:
             floors.append(np.nextafter(self.tunnelling.min_thickness, -math.inf))
-        self.contact_floor = -math.inf if self.extra else min(floors)
+        keep_all = bool(self.extra) or config.keep_all_contacts
+        self.contact_floor = -math.inf if keep_all else min(floors)
         self._glance = all(self._on.values()) and not self.extra
         # Weights over the whole of Snapshot.flat, zero outside the part each test reads, so
         # that each test is one multiply and one dot product with no slicing.

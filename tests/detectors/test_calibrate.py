@@ -12,6 +12,7 @@ def test_calibration_round_trip(tmp_path):
     profile = calibrate(gym.make("Hopper-v5"), 400, seed=3)
     assert profile.source == "calibrated" and profile.model == "Hopper-v5"
     assert profile.calibration["steps"] == 400
+    assert profile.calibration["max_depth_over_pair_size"]["ground"] > 0.0  # it saw contacts
     path = profile.save(tmp_path / "hopper.json")
     assert Profile.load(path) == profile
     assert json.loads(path.read_text())["energy_tol_j"] == profile.energy_tol_j
