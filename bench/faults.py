@@ -331,6 +331,15 @@ class Trial:
         return self.first is not None and self.first["detector"] == self.expected
 
 
+def _guard_view(before: Any, seen: Any) -> dict[str, float]:
+    """What the guard's own snapshots said about the fault step, for reading a miss."""
+    try:
+        return {"guard_max_depth_m": float(seen.max_depth),
+                "guard_energy_change_j": float(seen.energy - before.energy)}
+    except (AttributeError, TypeError):  # the library's snapshot changed shape: not ours
+        return {}
+
+
 def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[int],
                scale: float = 1.0, config: Any = None) -> list[Trial]:
     """`trials` random-action episodes of `env_id`, each with one `kind` fault at a random step
@@ -351,6 +360,7 @@ def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[i
             now = steps + 1 >= target and since_reset >= 1
             if now:
                 injector.arm(kind, rng, scale)
+                before = getattr(guard, "snapshot", None)
             _, _, term, trunc, info = guard.step(rng.uniform(low, high))
             steps += 1
             since_reset += 1
@@ -366,6 +376,8 @@ def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[i
                                   "violations": [v.to_dict() for v in reset_info["violations"]]})
                 since_reset = 0
         window, first = [[v.detector for v in info["violations"]]], None
+        assert injector.last is not None
+        injector.last.details.update(_guard_view(before, getattr(guard, "snapshot", None)))
         if info["violations"]:
             first = info["violations"][0].to_dict()
         for _ in range(WINDOW):
@@ -376,7 +388,7 @@ def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[i
             if first is None and info["violations"]:
                 first = info["violations"][0].to_dict()
         inj = injector.last
-        assert inj is not None and inj.kind == kind
+        assert inj.kind == kind
         out.append(Trial(env_id, kind, scale, steps, since_reset, inj.substep, inj.n_frames,
                          inj.details, window, first, steps - 1, flags))
     guard.close()
