@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 
+import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional
 
 
 def _init_linear(layer: nn.Linear, generator: torch.Generator) -> None:
@@ -19,13 +22,13 @@ def _init_linear(layer: nn.Linear, generator: torch.Generator) -> None:
     nn.init.uniform_(layer.bias, -bound, bound, generator=generator)
 
 
-def _mlp(sizes: list[int], generator: torch.Generator) -> nn.Sequential:
-    layers: list[nn.Module] = []
+def _mlp(sizes: list[int], generator: torch.Generator) -> nn.ModuleList:
+    layers = nn.ModuleList()
     for a, b in itertools.pairwise(sizes):
         lin = nn.Linear(a, b)
         _init_linear(lin, generator)
-        layers += [lin, nn.ReLU()]
-    return nn.Sequential(*layers)
+        layers.append(lin)
+    return layers
 
 
 class QNetwork(nn.Module):
@@ -44,8 +47,30 @@ class QNetwork(nn.Module):
             _init_linear(self.value, generator)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        z = self.torso(obs)
-        adv = self.advantage(z).view(-1, self.dims, self.bins)
+        # functional calls: module-call overhead is a large share of such small layers
+        z = obs
+        for lin in self.torso:
+            z = torch.relu(functional.linear(z, lin.weight, lin.bias))
+        adv = functional.linear(z, self.advantage.weight, self.advantage.bias)
+        adv = adv.view(-1, self.dims, self.bins)
         if self.value is None:
             return adv
-        return self.value(z).unsqueeze(-1) + adv - adv.mean(dim=-1, keepdim=True)
+        value = functional.linear(z, self.value.weight, self.value.bias)
+        return value.unsqueeze(-1) + adv - adv.mean(dim=-1, keepdim=True)
+
+    def numpy_greedy(self) -> Callable[[np.ndarray], np.ndarray]:
+        """argmax_a Q(obs, a) per dimension for one observation, in numpy on views of the
+        parameters (they are updated in place, so the views stay current). The dueling value
+        and mean advantage are the same for every bin, so the advantages decide alone."""
+        torso = [(lin.weight.detach().numpy(), lin.bias.detach().numpy()) for lin in self.torso]
+        head_w = self.advantage.weight.detach().numpy()
+        head_b = self.advantage.bias.detach().numpy()
+        dims, bins = self.dims, self.bins
+
+        def greedy(obs: np.ndarray) -> np.ndarray:
+            z = obs
+            for w, b in torso:
+                z = np.maximum(w @ z + b, 0.0)
+            return (head_w @ z + head_b).reshape(dims, bins).argmax(axis=-1)
+
+        return greedy

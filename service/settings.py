@@ -1,0 +1,59 @@
+"""Daemon settings: flags or SIMGUARD_* environment variables, built once at start-up."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def _cpu_count() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _half_of_memory() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+    except (ValueError, OSError):
+        return 4 << 30
+
+
+class Settings(BaseSettings):
+    """Everything the daemon and its API are configured by. Passed down; never a global."""
+
+    model_config = SettingsConfigDict(env_prefix="SIMGUARD_", frozen=True, extra="forbid")
+
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    data_dir: Path = Path("simguard-data")
+    max_concurrent_runs: int = Field(default_factory=_cpu_count, ge=1)
+    # Replay memories and networks of the runs that train at once must fit into this.
+    memory_budget_bytes: int = Field(default_factory=_half_of_memory, ge=1 << 20)
+    max_runs: int = Field(default=500, ge=1)
+    api_token: SecretStr | None = None
+    auth_reads: bool = False  # reads need the token too
+    resume_on_start: bool = True
+    # The run created when the data directory holds none ("" or none: no default run).
+    default_run_env: str | None = "InvertedPendulum-v5"
+    default_run_frames: int | None = Field(default=300_000, ge=1)
+    max_body_bytes: int = Field(default=64 << 10, ge=1024)
+    torch_threads: int = Field(default=1, ge=1)
+    status_interval_s: float = Field(default=0.5, gt=0.0, le=10.0)
+    stop_timeout_s: float = Field(default=30.0, gt=0.0)
+    log_level: str = "info"
+
+    @field_validator("api_token", mode="before")
+    @classmethod
+    def _empty_token_is_none(cls, v: object) -> object:
+        return None if v == "" else v
+
+    @field_validator("default_run_env", mode="before")
+    @classmethod
+    def _empty_env_is_none(cls, v: object) -> object:
+        return None if v in ("", "none") else v
+
+    @property
+    def token(self) -> str | None:
+        return None if self.api_token is None else self.api_token.get_secret_value()
