@@ -54,7 +54,7 @@ class Plan:
 
 
 SPEEDS = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0)
-FULL = Plan(4000, 1000, 150, 150, (0.3, 0.1, 0.03), 30, SPEEDS, 5,
+FULL = Plan(4000, 1000, 150, 150, (0.3, 0.1, 0.03), 30, SPEEDS, 10,
             ("Hopper-v5", "Humanoid-v5"), (5.0, 10.0), 2000,
             ("Hopper-v5", "Humanoid-v5", "Ant-v5"), 40, 250)
 QUICK = Plan(500, 100, 10, 60, (0.1,), 4, SPEEDS, 1, ("Hopper-v5", "Humanoid-v5"), (5.0, 10.0),
@@ -98,6 +98,13 @@ def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
             "overhead": float(np.median(g / r - 1.0)),
             "overhead_p10_p90": [float(x) for x in np.percentile(g / r - 1.0, [10, 90])],
             "trajectories_identical": identical}
+
+
+def _count(names: Any) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for n in names:
+        out[n] = out.get(n, 0) + 1
+    return out
 
 
 def _rate(hits: int, n: int) -> float | None:
@@ -206,7 +213,9 @@ def summarise(clean: list[dict[str, Any]], trials: list[Trial], sweep: list[Tria
         "flagged": sum(i in b.flagged for i in b.glitch_steps),
         "instability_first": sum(b.flagged.get(i, [""])[0] == "instability"
                                  for i in b.glitch_steps),
-        "unlabelled_flags": sum(i not in b.glitch_kind for i in b.flagged)} for b in blowups}
+        "unlabelled_flags": sum(i not in b.glitch_kind for i in b.flagged),
+        "unlabelled_first": _count(ds[0] for i, ds in b.flagged.items()
+                                   if i not in b.glitch_kind)} for b in blowups}
     scales = sorted({t.scale for t in sweep}, reverse=True)
     return {"per_env": per_env, "faults_all": _fault_rates(trials), "faults_by_kind": kinds,
             "faults_by_env_kind": env_kind, "detectors": detectors, "thin_wall": wall,
