@@ -18,9 +18,12 @@ import gymnasium as gym
 import numpy as np
 
 from detectors.energy import energy_residual
+from detectors.findings import INSTABILITY, PENETRATION, TUNNELLING
 from detectors.guard import GuardConfig, PhysicsGuard, env_id_of
 from detectors.penetration import GROUND, SELF, SOLID, pair_sizes
 from detectors.profile import DEFAULT_ENERGY_FLOOR_J, Profile
+
+_HARD = (INSTABILITY, PENETRATION, TUNNELLING)
 
 
 @dataclass
@@ -31,6 +34,7 @@ class _Maxima:
     penetration: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     steps: int = 0
     resets: int = 0
+    excluded: int = 0
     flagged: dict[str, int] = field(default_factory=dict)
 
 
@@ -81,9 +85,14 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         action = space.sample() if i < zero_from else np.zeros(space.shape, dtype=space.dtype)
         prev = guard.snapshot
         _, _, terminated, truncated, info = guard.step(action)
-        _observe(guard, prev, guard.snapshot, seen, sizes)
         for v in info["violations"]:
             seen.flagged[v.detector] = seen.flagged.get(v.detector, 0) + 1
+        # A step the geometric detectors flag under the defaults is not clean running (random
+        # actions can glitch a scene): it must not widen any threshold.
+        if any(v.detector in _HARD for v in info["violations"]):
+            seen.excluded += 1
+        else:
+            _observe(guard, prev, guard.snapshot, seen, sizes)
         seen.steps += 1
         if terminated or truncated or i == zero_from - 1:
             guard.reset(seed=int(rng.integers(2**31)))
@@ -101,7 +110,7 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         energy_reset_tol_j=float(reset_tol),
         calibration={
             "steps": seen.steps, "episodes": seen.resets, "seed": seed, "margin": margin,
-            "energy_margin": energy_margin,
+            "energy_margin": energy_margin, "excluded_glitch_steps": seen.excluded,
             "max_energy_residual_j": seen.energy, "max_reset_residual_j": seen.energy_reset,
             "max_depth_over_pair_size": dict(zip(("ground", "solid", "self"),
                                                  seen.penetration, strict=True)),

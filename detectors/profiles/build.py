@@ -15,14 +15,19 @@ KNOWN_ENVS = (
     "HumanoidStandup-v5", "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Swimmer-v5",
     "Reacher-v5", "Pusher-v5",
 )
+OWN_SCENES = ("simguard/ThinWall-v0",)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("envs", nargs="*", default=list(KNOWN_ENVS))
+    parser.add_argument("envs", nargs="*", default=[*KNOWN_ENVS, *OWN_SCENES])
     args = parser.parse_args()
+    if any(env_id in OWN_SCENES for env_id in args.envs):
+        import scenes  # the project's own scenes live outside this library
+
+        scenes.register_envs()
     here = Path(__file__).parent
     for env_id in args.envs:
         profile = calibrate(gym.make(env_id), args.steps, seed=args.seed)
