@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -97,7 +98,9 @@ def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
             "raw_us": float(np.median(r)), "guard_us": float(np.median(g)),
             "overhead": float(np.median(g / r - 1.0)),
             "overhead_p10_p90": [float(x) for x in np.percentile(g / r - 1.0, [10, 90])],
-            "trajectories_identical": identical}
+            "trajectories_identical": identical,
+            # Other processes share these cores: a high load makes the numbers noisy.
+            "load_average_1min": os.getloadavg()[0]}
 
 
 def _count(names: Any) -> dict[str, int]:
@@ -284,7 +287,9 @@ def print_table(result: dict[str, Any]) -> None:
     print("\nguard overhead on env.step (median over interleaved blocks)")
     for env_id, c in m["overhead"].items():
         print(f"  {env_id:14s} raw {c['raw_us']:7.1f} us  guard {c['guard_us']:7.1f} us  "
-              f"overhead {_pct(c['overhead'])}  identical={c['trajectories_identical']}")
+              f"overhead {_pct(c['overhead'])} (p10-p90 {_pct(c['overhead_p10_p90'][0])} .. "
+              f"{_pct(c['overhead_p10_p90'][1])})  identical={c['trajectories_identical']}  "
+              f"load {c['load_average_1min']:.1f}")
     print("\nacceptance")
     for k, v in result["acceptance"].items():
         print(f"  {k:28s} {'PASS' if v else ('n/a' if v is None else 'FAIL')}")

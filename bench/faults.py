@@ -331,13 +331,19 @@ class Trial:
         return self.first is not None and self.first["detector"] == self.expected
 
 
-def _guard_view(before: Any, seen: Any) -> dict[str, float]:
+def _guard_view(guard: Any, before: Any, seen: Any) -> dict[str, float]:
     """What the guard's own snapshots said about the fault step, for reading a miss."""
+    out: dict[str, float] = {}
     try:
-        return {"guard_max_depth_m": float(seen.max_depth),
-                "guard_energy_change_j": float(seen.energy - before.energy)}
-    except (AttributeError, TypeError):  # the library's snapshot changed shape: not ours
-        return {}
+        out["guard_max_depth_m"] = float(seen.max_depth)
+        out["guard_energy_change_j"] = float(seen.energy - before.energy)
+        from detectors.energy import energy_residual
+
+        residual, work = energy_residual(before, seen, guard.suite.energy)
+        out.update(guard_energy_residual_j=float(residual), guard_actuator_work_j=float(work))
+    except Exception:  # the library's internals moved: this evidence is optional
+        pass
+    return out
 
 
 def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[int],
@@ -377,7 +383,7 @@ def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[i
                 since_reset = 0
         window, first = [[v.detector for v in info["violations"]]], None
         assert injector.last is not None
-        injector.last.details.update(_guard_view(before, getattr(guard, "snapshot", None)))
+        injector.last.details.update(_guard_view(guard, before, getattr(guard, "snapshot", None)))
         if info["violations"]:
             first = info["violations"][0].to_dict()
         for _ in range(WINDOW):
