@@ -1,0 +1,1708 @@
+openapi: 3.1.0
+info:
+  title: simguard
+  description: 'Physics-anomaly guard and auto-rollback for RL training: runs, violations, restores, checkpoints,
+    metrics.'
+  version: '1'
+paths:
+  /healthz:
+    get:
+      tags:
+      - ops
+      summary: Healthz
+      description: The process answers (used by the container's HEALTHCHECK).
+      operationId: healthz_healthz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+  /readyz:
+    get:
+      tags:
+      - ops
+      summary: Readyz
+      description: The daemon is supervising its runs.
+      operationId: readyz_readyz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+        '503':
+          description: not ready
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+  /metrics:
+    get:
+      tags:
+      - ops
+      summary: Prometheus
+      description: Prometheus text format, per run and per detector.
+      operationId: prometheus_metrics_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            text/plain:
+              schema:
+                type: string
+        '401':
+          description: missing or wrong bearer token
+          content:
+            text/plain:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - HTTPBearer: []
+  /api/v1/detectors:
+    get:
+      tags:
+      - detectors
+      summary: Detectors
+      description: The guard's detectors (in causal order) and the shipped per-model thresholds.
+      operationId: detectors_api_v1_detectors_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/DetectorList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - HTTPBearer: []
+  /api/v1/info:
+    get:
+      tags:
+      - ops
+      summary: Info
+      description: 'What the dashboard needs to know before it polls: is a token needed?'
+      operationId: info_api_v1_info_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Info'
+  /api/v1/runs:
+    get:
+      tags:
+      - runs
+      summary: List Runs
+      operationId: list_runs_api_v1_runs_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '304':
+          description: not modified since the ETag given in If-None-Match
+      security:
+      - HTTPBearer: []
+    post:
+      tags:
+      - runs
+      summary: Create Run
+      operationId: create_run_api_v1_runs_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/CreateRun'
+        required: true
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+      security:
+      - HTTPBearer: []
+  /api/v1/runs/{run_id}:
+    get:
+      tags:
+      - runs
+      summary: Get Run
+      operationId: get_run_api_v1_runs__run_id__get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '304':
+          description: not modified since the ETag given in If-None-Match
+    delete:
+      tags:
+      - runs
+      summary: Delete Run
+      operationId: delete_run_api_v1_runs__run_id__delete
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      responses:
+        '204':
+          description: Successful Response
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/pause:
+    post:
+      tags:
+      - runs
+      summary: Pause Run
+      operationId: pause_run_api_v1_runs__run_id__pause_post
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/resume:
+    post:
+      tags:
+      - runs
+      summary: Resume Run
+      operationId: resume_run_api_v1_runs__run_id__resume_post
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/stop:
+    post:
+      tags:
+      - runs
+      summary: Stop Run
+      description: Checkpoints the run and ends its worker; answers once it has stopped.
+      operationId: stop_run_api_v1_runs__run_id__stop_post
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/restore:
+    post:
+      tags:
+      - runs
+      summary: Restore Run
+      description: 'Bring the run''s learning state back to before `frame` (a live run restores in its
+
+        worker; a stopped one is opened here).'
+      operationId: restore_run_api_v1_runs__run_id__restore_post
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/RestoreRequest'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RestoreOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/metrics:
+    get:
+      tags:
+      - records
+      summary: Metrics
+      description: Time series (frame, episode return, loss, epsilon, fps), oldest first.
+      operationId: metrics_api_v1_runs__run_id__metrics_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      - name: since
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 4611686018427387904
+          minimum: -1
+          description: only points with a frame above this
+          default: -1
+          title: Since
+        description: only points with a frame above this
+      - name: limit
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 10000
+          minimum: 1
+          default: 2000
+          title: Limit
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MetricSeries'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '304':
+          description: not modified since the ETag given in If-None-Match
+  /api/v1/runs/{run_id}/violations:
+    get:
+      tags:
+      - records
+      summary: Violations
+      description: Violation records with their evidence, by id (ascending).
+      operationId: violations_api_v1_runs__run_id__violations_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      - name: since_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 4611686018427387904
+          minimum: 0
+          default: 0
+          title: Since Id
+      - name: detector
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            minLength: 1
+            maxLength: 64
+          - type: 'null'
+          title: Detector
+      - name: limit
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 10000
+          minimum: 1
+          default: 1000
+          title: Limit
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ViolationList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '304':
+          description: not modified since the ETag given in If-None-Match
+  /api/v1/runs/{run_id}/checkpoints:
+    get:
+      tags:
+      - records
+      summary: Checkpoints
+      operationId: checkpoints_api_v1_runs__run_id__checkpoints_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CheckpointList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '304':
+          description: not modified since the ETag given in If-None-Match
+  /api/v1/runs/{run_id}/restores:
+    get:
+      tags:
+      - records
+      summary: Restores
+      operationId: restores_api_v1_runs__run_id__restores_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RestoreList'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '304':
+          description: not modified since the ETag given in If-None-Match
+components:
+  schemas:
+    CheckpointList:
+      properties:
+        run_id:
+          type: string
+          title: Run Id
+        checkpoints:
+          items:
+            $ref: '#/components/schemas/CheckpointOut'
+          type: array
+          title: Checkpoints
+      type: object
+      required:
+      - run_id
+      - checkpoints
+      title: CheckpointList
+    CheckpointOut:
+      properties:
+        frame:
+          type: integer
+          title: Frame
+        digest:
+          type: string
+          title: Digest
+        bytes:
+          type: integer
+          title: Bytes
+        reason:
+          type: string
+          title: Reason
+        created:
+          type: number
+          title: Created
+        replay_size:
+          type: integer
+          title: Replay Size
+      type: object
+      required:
+      - frame
+      - digest
+      - bytes
+      - reason
+      - created
+      - replay_size
+      title: CheckpointOut
+    CheckpointSummary:
+      properties:
+        count:
+          type: integer
+          title: Count
+        oldest_frame:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Oldest Frame
+        newest_frame:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Newest Frame
+      type: object
+      required:
+      - count
+      - oldest_frame
+      - newest_frame
+      title: CheckpointSummary
+    CreateRun:
+      properties:
+        env_id:
+          type: string
+          minLength: 1
+          title: Env Id
+        env_kwargs:
+          additionalProperties:
+            anyOf:
+            - type: string
+            - type: integer
+            - type: number
+            - type: boolean
+          type: object
+          title: Env Kwargs
+        seed:
+          type: integer
+          exclusiveMaximum: 9.223372036854776e+18
+          minimum: 0.0
+          title: Seed
+          default: 0
+        algo:
+          type: string
+          enum:
+          - dqn
+          - double_dqn
+          - dueling_dqn
+          title: Algo
+          default: double_dqn
+        loss:
+          type: string
+          enum:
+          - huber
+          - mse
+          title: Loss
+          default: huber
+        gamma:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Gamma
+          default: 0.99
+        lr:
+          type: number
+          exclusiveMaximum: 1.0
+          exclusiveMinimum: 0.0
+          title: Lr
+          default: 0.001
+        batch_size:
+          type: integer
+          minimum: 1.0
+          title: Batch Size
+          default: 64
+        hidden_sizes:
+          items:
+            type: integer
+          type: array
+          title: Hidden Sizes
+          default:
+          - 128
+          - 128
+        replay_capacity:
+          type: integer
+          minimum: 2.0
+          title: Replay Capacity
+          default: 50000
+        block_size:
+          type: integer
+          minimum: 1.0
+          title: Block Size
+          default: 1000
+        learning_starts:
+          type: integer
+          minimum: 0.0
+          title: Learning Starts
+          default: 1000
+        train_every:
+          type: integer
+          minimum: 1.0
+          title: Train Every
+          default: 1
+        gradient_steps:
+          type: integer
+          minimum: 1.0
+          title: Gradient Steps
+          default: 1
+        target_update_every:
+          type: integer
+          minimum: 1.0
+          title: Target Update Every
+          default: 500
+        epsilon_start:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Epsilon Start
+          default: 1.0
+        epsilon_end:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Epsilon End
+          default: 0.05
+        epsilon_decay_frames:
+          type: integer
+          minimum: 1.0
+          title: Epsilon Decay Frames
+          default: 10000
+        max_grad_norm:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Max Grad Norm
+          default: 10.0
+        action_bins:
+          type: integer
+          maximum: 255.0
+          minimum: 2.0
+          title: Action Bins
+          default: 5
+        guard:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Guard
+        on_violation:
+          type: string
+          enum:
+          - rollback
+          - quarantine
+          - alert
+          title: On Violation
+          default: rollback
+        restore_mode:
+          type: string
+          enum:
+          - exact
+          - paper
+          title: Restore Mode
+          default: exact
+        restore_new_episode:
+          type: boolean
+          title: Restore New Episode
+          default: true
+        retention_bytes:
+          type: integer
+          minimum: 65536.0
+          title: Retention Bytes
+          default: 1073741824
+        total_frames:
+          anyOf:
+          - type: integer
+            maximum: 4.611686018427388e+18
+            minimum: 1.0
+          - type: 'null'
+          title: Total Frames
+      additionalProperties: false
+      type: object
+      required:
+      - env_id
+      title: CreateRun
+      description: 'A RunConfig, plus how many frames to train (none: until stopped).'
+    DetectorList:
+      properties:
+        detectors:
+          items:
+            $ref: '#/components/schemas/DetectorOut'
+          type: array
+          title: Detectors
+        profiles:
+          additionalProperties:
+            additionalProperties: true
+            type: object
+          type: object
+          title: Profiles
+          description: shipped thresholds per model
+      type: object
+      required:
+      - detectors
+      - profiles
+      title: DetectorList
+    DetectorOut:
+      properties:
+        name:
+          type: string
+          title: Name
+        order:
+          type: integer
+          title: Order
+      type: object
+      required:
+      - name
+      - order
+      title: DetectorOut
+    ErrorBody:
+      properties:
+        status:
+          type: integer
+          title: Status
+        error:
+          type: string
+          title: Error
+          description: the error's class, e.g. InvalidValue, RunNotFound
+        message:
+          type: string
+          title: Message
+        field:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Field
+        value:
+          title: Value
+        errors:
+          items:
+            additionalProperties: true
+            type: object
+          type: array
+          title: Errors
+      type: object
+      required:
+      - status
+      - error
+      - message
+      title: ErrorBody
+    Health:
+      properties:
+        status:
+          type: string
+          title: Status
+      type: object
+      required:
+      - status
+      title: Health
+    Info:
+      properties:
+        version:
+          type: string
+          title: Version
+        auth:
+          type: boolean
+          title: Auth
+        auth_reads:
+          type: boolean
+          title: Auth Reads
+        max_concurrent_runs:
+          type: integer
+          title: Max Concurrent Runs
+        data_dir:
+          type: string
+          title: Data Dir
+      type: object
+      required:
+      - version
+      - auth
+      - auth_reads
+      - max_concurrent_runs
+      - data_dir
+      title: Info
+    MetricPoint:
+      properties:
+        frame:
+          type: integer
+          title: Frame
+        episode:
+          type: integer
+          title: Episode
+        episode_return:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Episode Return
+          description: mean return of episodes ended since the previous point
+        loss:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Loss
+        epsilon:
+          type: number
+          title: Epsilon
+        fps:
+          type: number
+          title: Fps
+      type: object
+      required:
+      - frame
+      - episode
+      - episode_return
+      - loss
+      - epsilon
+      - fps
+      title: MetricPoint
+    MetricSeries:
+      properties:
+        run_id:
+          type: string
+          title: Run Id
+        points:
+          items:
+            $ref: '#/components/schemas/MetricPoint'
+          type: array
+          title: Points
+        next_since:
+          type: integer
+          title: Next Since
+          description: pass as `since` to get only newer points
+      type: object
+      required:
+      - run_id
+      - points
+      - next_since
+      title: MetricSeries
+    ReplayWindow:
+      properties:
+        oldest_frame:
+          type: integer
+          title: Oldest Frame
+        newest_frame:
+          type: integer
+          title: Newest Frame
+        size:
+          type: integer
+          title: Size
+        capacity:
+          type: integer
+          title: Capacity
+      type: object
+      required:
+      - oldest_frame
+      - newest_frame
+      - size
+      - capacity
+      title: ReplayWindow
+    RestoreList:
+      properties:
+        run_id:
+          type: string
+          title: Run Id
+        restores:
+          items:
+            $ref: '#/components/schemas/RestoreOut'
+          type: array
+          title: Restores
+      type: object
+      required:
+      - run_id
+      - restores
+      title: RestoreList
+    RestoreOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        mode:
+          type: string
+          title: Mode
+        reason:
+          type: string
+          title: Reason
+        violation_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Violation Id
+        target_frame:
+          type: integer
+          title: Target Frame
+        checkpoint_frame:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Checkpoint Frame
+        case:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Case
+        frame_before:
+          type: integer
+          title: Frame Before
+        frame_after:
+          type: integer
+          title: Frame After
+        frames_discarded:
+          type: integer
+          title: Frames Discarded
+        quarantined:
+          type: integer
+          title: Quarantined
+        weights_source:
+          type: string
+          title: Weights Source
+        seconds:
+          type: number
+          title: Seconds
+        reseed:
+          type: integer
+          title: Reseed
+      type: object
+      required:
+      - id
+      - mode
+      - reason
+      - violation_id
+      - target_frame
+      - checkpoint_frame
+      - case
+      - frame_before
+      - frame_after
+      - frames_discarded
+      - quarantined
+      - weights_source
+      - seconds
+      - reseed
+      title: RestoreOut
+    RestoreRequest:
+      properties:
+        frame:
+          type: integer
+          maximum: 4.611686018427388e+18
+          minimum: 0.0
+          title: Frame
+          description: the first frame to throw away
+        mode:
+          anyOf:
+          - type: string
+            enum:
+            - exact
+            - paper
+          - type: 'null'
+          title: Mode
+          description: 'default: the run''s restore_mode'
+      additionalProperties: false
+      type: object
+      required:
+      - frame
+      title: RestoreRequest
+    RunConfig:
+      properties:
+        env_id:
+          type: string
+          minLength: 1
+          title: Env Id
+        env_kwargs:
+          additionalProperties:
+            anyOf:
+            - type: string
+            - type: integer
+            - type: number
+            - type: boolean
+          type: object
+          title: Env Kwargs
+        seed:
+          type: integer
+          exclusiveMaximum: 9.223372036854776e+18
+          minimum: 0.0
+          title: Seed
+          default: 0
+        algo:
+          type: string
+          enum:
+          - dqn
+          - double_dqn
+          - dueling_dqn
+          title: Algo
+          default: double_dqn
+        loss:
+          type: string
+          enum:
+          - huber
+          - mse
+          title: Loss
+          default: huber
+        gamma:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Gamma
+          default: 0.99
+        lr:
+          type: number
+          exclusiveMaximum: 1.0
+          exclusiveMinimum: 0.0
+          title: Lr
+          default: 0.001
+        batch_size:
+          type: integer
+          minimum: 1.0
+          title: Batch Size
+          default: 64
+        hidden_sizes:
+          items:
+            type: integer
+          type: array
+          title: Hidden Sizes
+          default:
+          - 128
+          - 128
+        replay_capacity:
+          type: integer
+          minimum: 2.0
+          title: Replay Capacity
+          default: 50000
+        block_size:
+          type: integer
+          minimum: 1.0
+          title: Block Size
+          default: 1000
+        learning_starts:
+          type: integer
+          minimum: 0.0
+          title: Learning Starts
+          default: 1000
+        train_every:
+          type: integer
+          minimum: 1.0
+          title: Train Every
+          default: 1
+        gradient_steps:
+          type: integer
+          minimum: 1.0
+          title: Gradient Steps
+          default: 1
+        target_update_every:
+          type: integer
+          minimum: 1.0
+          title: Target Update Every
+          default: 500
+        epsilon_start:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Epsilon Start
+          default: 1.0
+        epsilon_end:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Epsilon End
+          default: 0.05
+        epsilon_decay_frames:
+          type: integer
+          minimum: 1.0
+          title: Epsilon Decay Frames
+          default: 10000
+        max_grad_norm:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Max Grad Norm
+          default: 10.0
+        action_bins:
+          type: integer
+          maximum: 255.0
+          minimum: 2.0
+          title: Action Bins
+          default: 5
+        guard:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Guard
+        on_violation:
+          type: string
+          enum:
+          - rollback
+          - quarantine
+          - alert
+          title: On Violation
+          default: rollback
+        restore_mode:
+          type: string
+          enum:
+          - exact
+          - paper
+          title: Restore Mode
+          default: exact
+        restore_new_episode:
+          type: boolean
+          title: Restore New Episode
+          default: true
+        retention_bytes:
+          type: integer
+          minimum: 65536.0
+          title: Retention Bytes
+          default: 1073741824
+      additionalProperties: false
+      type: object
+      required:
+      - env_id
+      title: RunConfig
+      description: 'Hyperparameters and policies of one run. Frozen: a run''s config never changes.
+
+
+        `env_kwargs` go to gymnasium.make (e.g. a MuJoCo env''s `xml_file`). `guard=None` means:
+
+        on for MuJoCo envs, off otherwise. `replay_capacity` must be a multiple
+
+        of `block_size` (blocks then map onto whole ring-buffer slot ranges) and hold at least two
+
+        blocks (the paper''s case 3 refills two blocks).'
+    RunList:
+      properties:
+        runs:
+          items:
+            $ref: '#/components/schemas/RunOut'
+          type: array
+          title: Runs
+      type: object
+      required:
+      - runs
+      title: RunList
+    RunOut:
+      properties:
+        id:
+          type: string
+          title: Id
+        env_id:
+          type: string
+          title: Env Id
+        state:
+          type: string
+          enum:
+          - pending
+          - running
+          - paused
+          - stopped
+          - failed
+          - finished
+          title: State
+        error:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Error
+        created:
+          type: number
+          title: Created
+        total_frames:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Total Frames
+        frame:
+          type: integer
+          title: Frame
+        episodes:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Episodes
+        updates:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Updates
+        last_return:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Last Return
+        mean_return:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Mean Return
+        loss:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Loss
+        epsilon:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Epsilon
+        fps:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Fps
+        violations:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Violations
+          description: violation count by detector
+        restores:
+          type: integer
+          title: Restores
+        replay_window:
+          anyOf:
+          - $ref: '#/components/schemas/ReplayWindow'
+          - type: 'null'
+        oldest_restorable_frame:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Oldest Restorable Frame
+        checkpoints:
+          $ref: '#/components/schemas/CheckpointSummary'
+        storage_bytes:
+          type: integer
+          title: Storage Bytes
+        digest:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Digest
+          description: digest of the newest checkpoint
+        digest_frame:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Digest Frame
+        resumed_from:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Resumed From
+          description: the frame this worker resumed at
+        config:
+          $ref: '#/components/schemas/RunConfig'
+      type: object
+      required:
+      - id
+      - env_id
+      - state
+      - error
+      - created
+      - total_frames
+      - frame
+      - episodes
+      - updates
+      - last_return
+      - mean_return
+      - loss
+      - epsilon
+      - fps
+      - violations
+      - restores
+      - replay_window
+      - oldest_restorable_frame
+      - checkpoints
+      - storage_bytes
+      - digest
+      - digest_frame
+      - resumed_from
+      - config
+      title: RunOut
+    ViolationList:
+      properties:
+        run_id:
+          type: string
+          title: Run Id
+        violations:
+          items:
+            $ref: '#/components/schemas/ViolationOut'
+          type: array
+          title: Violations
+        next_since_id:
+          type: integer
+          title: Next Since Id
+      type: object
+      required:
+      - run_id
+      - violations
+      - next_since_id
+      title: ViolationList
+    ViolationOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        frame:
+          type: integer
+          title: Frame
+        episode:
+          type: integer
+          title: Episode
+        detector:
+          type: string
+          title: Detector
+        severity:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Severity
+          description: 'measured / threshold; null: infinite (NaN)'
+        message:
+          type: string
+          title: Message
+        evidence:
+          additionalProperties: true
+          type: object
+          title: Evidence
+        action:
+          type: string
+          title: Action
+        restore_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Restore Id
+        created:
+          type: number
+          title: Created
+      type: object
+      required:
+      - id
+      - frame
+      - episode
+      - detector
+      - severity
+      - message
+      - evidence
+      - action
+      - restore_id
+      - created
+      title: ViolationOut
+  securitySchemes:
+    HTTPBearer:
+      type: http
+      description: SIMGUARD_API_TOKEN, when the daemon has one
+      scheme: bearer

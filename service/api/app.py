@@ -1,0 +1,61 @@
+"""The FastAPI app: `create_app(settings)` wires the daemon (started and stopped with the app),
+the routes, the one error mapping, the body limit and the dashboard."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+from service.api import errors, routes_ops, routes_records, routes_runs
+from service.api.body_limit import BodyLimit
+from service.api.store_view import StoreView
+from service.daemon import Daemon, default_config
+from service.settings import Settings
+
+DASHBOARD = Path(__file__).resolve().parent.parent / "dashboard"
+log = logging.getLogger("simguard.api")
+
+
+def create_app(settings: Settings, start_daemon: bool = True) -> FastAPI:
+    """`start_daemon=False` builds the app for its schema only (`simguard openapi`)."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        import torch
+
+        torch.set_num_threads(settings.torch_threads)  # run creation happens in this process
+        daemon = Daemon(settings)
+        app.state.daemon = daemon
+        app.state.store = StoreView(Path(settings.data_dir))
+        daemon.start()
+        if settings.default_run_env and not daemon.registry.all():
+            run_id = daemon.create(default_config(settings.default_run_env),
+                                   settings.default_run_frames)
+            log.info("default run %s (%s) created", run_id, settings.default_run_env)
+        try:
+            yield
+        finally:
+            daemon.shutdown()
+
+    app = FastAPI(title="simguard", version="1", lifespan=lifespan if start_daemon else None,
+                  description="Physics-anomaly guard and auto-rollback for RL training: runs, "
+                              "violations, restores, checkpoints, metrics.")
+    app.state.settings = settings
+    errors.install(app)
+    app.include_router(routes_ops.router)
+    app.include_router(routes_runs.router)
+    app.include_router(routes_records.router)
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.mount("/static", StaticFiles(directory=DASHBOARD), name="static")
+
+    @app.get("/", include_in_schema=False)
+    async def dashboard() -> FileResponse:
+        return FileResponse(DASHBOARD / "index.html")
+
+    return app

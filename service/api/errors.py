@@ -1,0 +1,90 @@
+"""The one place errors become HTTP responses: the service's error hierarchy (each class knows
+its status), request validation and unknown routes, all as an ErrorBody naming field and value."""
+
+from __future__ import annotations
+
+import logging
+import re
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import ValidationError
+from starlette.exceptions import HTTPException
+
+from service.api.schemas import ErrorBody
+from service.errors import SimguardError
+
+log = logging.getLogger("simguard.api")
+FIELD_IN_MESSAGE = re.compile(r"\b([a-z_][a-z0-9_]*)=")
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    code: {"model": ErrorBody, "description": text} for code, text in (
+        (401, "missing or wrong bearer token"), (404, "unknown run"),
+        (409, "wrong state, or a frame that cannot be restored"),
+        (413, "request body too large"), (422, "invalid input"))}
+
+
+def _jsonable(value: Any) -> Any:
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    return repr(value)
+
+
+def respond(status: int, kind: str, message: str, field: str | None = None, value: Any = None,
+            errors: list[dict[str, Any]] | None = None,
+            headers: dict[str, str] | None = None) -> JSONResponse:
+    body = ErrorBody(status=status, error=kind, message=message, field=field,
+                     value=_jsonable(value), errors=errors or [])
+    return JSONResponse(body.model_dump(mode="json"), status_code=status, headers=headers)
+
+
+def from_service_error(exc: SimguardError) -> JSONResponse:
+    status = int(exc.http_status)
+    if status >= 500:
+        log.error("internal error: %s", exc, exc_info=exc)
+    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+    return respond(status, getattr(exc, "kind", type(exc).__name__), str(exc),
+                   getattr(exc, "field", None),
+                   getattr(exc, "value", None), headers=headers)
+
+
+def _validation(errors: list[Any], body: Any = None) -> JSONResponse:
+    details: list[dict[str, Any]] = []
+    for e in errors:
+        loc = [str(p) for p in e.get("loc", ()) if p not in ("body", "query", "path")]
+        msg = str(e.get("msg", ""))
+        field = ".".join(loc) if loc else None
+        value = e.get("input")
+        if e.get("type") == "json_invalid":
+            field, value = "body", None
+        elif field is None:  # a model-level check names its field in its message
+            m = FIELD_IN_MESSAGE.search(msg)
+            field = m.group(1) if m else "body"
+            value = body.get(field) if isinstance(body, dict) and m else None
+        details.append({"field": field, "message": msg, "value": _jsonable(value)})
+    first = details[0] if details else {"field": "body", "message": "invalid", "value": None}
+    return respond(422, "InvalidValue", f"{first['field']}: {first['message']}",
+                   first["field"], first["value"], errors=details)
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(SimguardError)
+    async def _service(_: Request, exc: SimguardError) -> JSONResponse:
+        return from_service_error(exc)
+
+    @app.exception_handler(RequestValidationError)
+    async def _request(_: Request, exc: RequestValidationError) -> JSONResponse:
+        return _validation(list(exc.errors()), getattr(exc, "body", None))
+
+    @app.exception_handler(ValidationError)
+    async def _model(_: Request, exc: ValidationError) -> JSONResponse:
+        return _validation(list(exc.errors()))
+
+    @app.exception_handler(HTTPException)
+    async def _http(_: Request, exc: HTTPException) -> JSONResponse:
+        return respond(exc.status_code, "HTTPError", str(exc.detail), headers=exc.headers)

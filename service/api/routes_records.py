@@ -1,0 +1,69 @@
+"""A run's records, for pollers: metric samples, violations, checkpoints, restores."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+from fastapi import APIRouter, Path, Query, Request, Response
+
+from service.api.deps import DaemonDep, Read, StoreDep
+from service.api.errors import ERROR_RESPONSES
+from service.api.etag import NOT_MODIFIED, tagged
+from service.api.schemas import (
+    MAX_INT,
+    CheckpointList,
+    CheckpointOut,
+    MetricPoint,
+    MetricSeries,
+    RestoreList,
+    RestoreOut,
+    ViolationList,
+    ViolationOut,
+)
+
+router = APIRouter(prefix="/api/v1/runs/{run_id}", tags=["records"], dependencies=[Read],
+                   responses={**ERROR_RESPONSES, **NOT_MODIFIED})
+RunId = Path(min_length=1, max_length=64)
+
+
+@router.get("/metrics", response_model=MetricSeries)
+async def metrics(request: Request, daemon: DaemonDep, run_id: str = RunId,
+                  since: int = Query(-1, ge=-1, le=MAX_INT,
+                                     description="only points with a frame above this"),
+                  limit: int = Query(2000, ge=1, le=10_000)) -> Response:
+    """Time series (frame, episode return, loss, epsilon, fps), oldest first."""
+    daemon.record(run_id)
+    points = [MetricPoint(**p) for p in daemon.registry.samples(run_id, since, limit)]
+    nxt = points[-1].frame if points else since
+    return tagged(request, MetricSeries(run_id=run_id, points=points, next_since=nxt))
+
+
+@router.get("/violations", response_model=ViolationList)
+async def violations(request: Request, daemon: DaemonDep, store: StoreDep,
+                     run_id: str = RunId,
+                     since_id: int = Query(0, ge=0, le=MAX_INT),
+                     detector: str | None = Query(None, min_length=1, max_length=64),
+                     limit: int = Query(1000, ge=1, le=10_000)) -> Response:
+    """Violation records with their evidence, by id (ascending)."""
+    daemon.record(run_id)
+    rows = [ViolationOut(**v) for v in store.violations(run_id, since_id, detector, limit)]
+    nxt = rows[-1].id if rows else since_id
+    return tagged(request, ViolationList(run_id=run_id, violations=rows, next_since_id=nxt))
+
+
+@router.get("/checkpoints", response_model=CheckpointList)
+async def checkpoints(request: Request, daemon: DaemonDep, store: StoreDep,
+                      run_id: str = RunId) -> Response:
+    daemon.record(run_id)
+    rows = [CheckpointOut(frame=c["frame"], digest=c["digest"], bytes=c["bytes"],
+                          reason=c["reason"], created=c["created"], replay_size=c["size"])
+            for c in store.checkpoints(run_id)]
+    return tagged(request, CheckpointList(run_id=run_id, checkpoints=rows))
+
+
+@router.get("/restores", response_model=RestoreList)
+async def restores(request: Request, daemon: DaemonDep, store: StoreDep,
+                   run_id: str = RunId) -> Response:
+    daemon.record(run_id)
+    rows = [RestoreOut(**asdict(r)) for r in store.restores(run_id)]
+    return tagged(request, RestoreList(run_id=run_id, restores=rows))

@@ -1,0 +1,174 @@
+"""Request and response bodies of the REST API (the OpenAPI schema is generated from these)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.config import RunConfig
+
+State = Literal["pending", "running", "paused", "stopped", "failed", "finished"]
+MAX_INT = 2**62  # SQLite stores 64-bit integers; larger values are never a frame
+
+
+class CreateRun(RunConfig):
+    """A RunConfig, plus how many frames to train (none: until stopped)."""
+
+    total_frames: int | None = Field(default=None, ge=1, le=MAX_INT)
+
+    def config(self) -> RunConfig:
+        return RunConfig(**self.model_dump(exclude={"total_frames"}))
+
+
+class RestoreRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    frame: int = Field(ge=0, le=MAX_INT, description="the first frame to throw away")
+    mode: Literal["exact", "paper"] | None = Field(
+        default=None, description="default: the run's restore_mode")
+
+
+class ErrorBody(BaseModel):
+    status: int
+    error: str = Field(description="the error's class, e.g. InvalidValue, RunNotFound")
+    message: str
+    field: str | None = None
+    value: Any = None
+    errors: list[dict[str, Any]] = Field(default_factory=list)
+
+
+class ReplayWindow(BaseModel):
+    oldest_frame: int
+    newest_frame: int
+    size: int
+    capacity: int
+
+
+class CheckpointSummary(BaseModel):
+    count: int
+    oldest_frame: int | None
+    newest_frame: int | None
+
+
+class RunOut(BaseModel):
+    id: str
+    env_id: str
+    state: State
+    error: str | None
+    created: float
+    total_frames: int | None
+    frame: int
+    episodes: int | None
+    updates: int | None
+    last_return: float | None
+    mean_return: float | None
+    loss: float | None
+    epsilon: float | None
+    fps: float | None
+    violations: dict[str, int] = Field(description="violation count by detector")
+    restores: int
+    replay_window: ReplayWindow | None
+    oldest_restorable_frame: int | None
+    checkpoints: CheckpointSummary
+    storage_bytes: int
+    digest: str | None = Field(description="digest of the newest checkpoint")
+    digest_frame: int | None
+    resumed_from: int | None = Field(description="the frame this worker resumed at")
+    config: RunConfig
+
+
+class RunList(BaseModel):
+    runs: list[RunOut]
+
+
+class MetricPoint(BaseModel):
+    frame: int
+    episode: int
+    episode_return: float | None = Field(description="mean return of episodes ended since "
+                                                      "the previous point")
+    loss: float | None
+    epsilon: float
+    fps: float
+
+
+class MetricSeries(BaseModel):
+    run_id: str
+    points: list[MetricPoint]
+    next_since: int = Field(description="pass as `since` to get only newer points")
+
+
+class ViolationOut(BaseModel):
+    id: int
+    frame: int
+    episode: int
+    detector: str
+    severity: float | None = Field(description="measured / threshold; null: infinite (NaN)")
+    message: str
+    evidence: dict[str, Any]
+    action: str
+    restore_id: int | None
+    created: float
+
+
+class ViolationList(BaseModel):
+    run_id: str
+    violations: list[ViolationOut]
+    next_since_id: int
+
+
+class CheckpointOut(BaseModel):
+    frame: int
+    digest: str
+    bytes: int
+    reason: str
+    created: float
+    replay_size: int
+
+
+class CheckpointList(BaseModel):
+    run_id: str
+    checkpoints: list[CheckpointOut]
+
+
+class RestoreOut(BaseModel):
+    id: int
+    mode: str
+    reason: str
+    violation_id: int | None
+    target_frame: int
+    checkpoint_frame: int | None
+    case: int | None
+    frame_before: int
+    frame_after: int
+    frames_discarded: int
+    quarantined: int
+    weights_source: str
+    seconds: float
+    reseed: int
+
+
+class RestoreList(BaseModel):
+    run_id: str
+    restores: list[RestoreOut]
+
+
+class DetectorOut(BaseModel):
+    name: str
+    order: int
+
+
+class DetectorList(BaseModel):
+    detectors: list[DetectorOut]
+    profiles: dict[str, dict[str, Any]] = Field(description="shipped thresholds per model")
+
+
+class Health(BaseModel):
+    status: str
+
+
+class Info(BaseModel):
+    version: str
+    auth: bool
+    auth_reads: bool
+    max_concurrent_runs: int
+    data_dir: str

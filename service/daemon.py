@@ -1,0 +1,300 @@
+"""The training daemon: one spawned worker process per run, at most max_concurrent_runs at a
+time (and within the memory budget), the others pending. A supervisor thread owns the workers:
+it starts them, reads their reports, and marks a run failed when its worker dies."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import signal
+import threading
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
+from pathlib import Path
+from typing import Any
+
+from service.config import RunConfig
+from service.settings import Settings
+from service.worker import WorkerOptions, worker_main
+from service.worker_budget import check_budget
+from service.worker_errors import RemoteError, TooMany, WrongState
+from service.worker_state import ACTIVE, Registry, RunRecord
+
+log = logging.getLogger("simguard.daemon")
+
+
+@dataclass
+class Handle:
+    """The daemon's side of one worker process."""
+
+    process: BaseProcess
+    conn: Connection
+    send_lock: threading.Lock = field(default_factory=threading.Lock)
+    futures: dict[int, Future[Any]] = field(default_factory=dict)
+    next_id: int = 0
+    status: dict[str, Any] = field(default_factory=dict)
+    exited: dict[str, Any] | None = None
+    exit_waiters: list[Future[Any]] = field(default_factory=list)
+
+
+class Daemon:
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.data_dir = Path(settings.data_dir)
+        self.registry = Registry(self.data_dir)
+        self.workers: dict[str, Handle] = {}
+        self.busy: set[str] = set()  # runs opened outside a worker (an offline restore)
+        self.lock = threading.RLock()
+        self.stopping = threading.Event()
+        self.ctx = mp.get_context("spawn")
+        self._thread = threading.Thread(target=self._supervise, name="simguard-supervisor",
+                                        daemon=True)
+
+    # --- lifecycle ------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Recover what the last daemon left (runs that were training resume, or stop when
+        resume_on_start is off), then start supervising."""
+        for rec in self.registry.all():
+            if rec.state in ("running", "pending"):
+                self.registry.set_state(rec.id, "pending" if self.settings.resume_on_start
+                                        else "stopped")
+        self._thread.start()
+
+    def supervising(self) -> bool:
+        return self._thread.is_alive() and not self.stopping.is_set()
+
+    def shutdown(self) -> None:
+        """Every worker checkpoints and exits; their runs keep their state for the next start."""
+        self.stopping.set()
+        with self.lock:
+            handles = list(self.workers.items())
+        for _, h in handles:
+            self._send(h, {"op": "shutdown"})
+        for run_id, h in handles:
+            h.process.join(self.settings.stop_timeout_s)
+            if h.process.is_alive():
+                log.error("run %s did not stop within %.0f s: killed", run_id,
+                          self.settings.stop_timeout_s)
+                h.process.kill()
+                h.process.join()
+        self._thread.join(5.0)
+        self.registry.close()
+
+    # --- requests -------------------------------------------------------------------------
+
+    def create(self, config: RunConfig, total_frames: int | None) -> str:
+        """Create the run (validated, its first checkpoint stored) and queue it."""
+        from service.run import Run
+
+        if len(self.registry.all()) >= self.settings.max_runs:
+            raise TooMany("max_runs", self.settings.max_runs, "the daemon holds that many runs")
+        fp = check_budget(config, self.settings.memory_budget_bytes)
+        run = Run.create(config, self.data_dir)
+        run.close()
+        self.registry.add(run.id, total_frames, fp.total)
+        return run.id
+
+    def record(self, run_id: str) -> RunRecord:
+        return self.registry.get(run_id)
+
+    def live(self, run_id: str) -> dict[str, Any] | None:
+        with self.lock:
+            h = self.workers.get(run_id)
+            return dict(h.status) if h is not None and h.status else None
+
+    def pause(self, run_id: str) -> Future[Any]:
+        return self._transition(run_id, "pause", ("running",), "paused")
+
+    def resume(self, run_id: str) -> Future[Any]:
+        return self._transition(run_id, "resume", ("paused", "stopped", "failed", "finished"),
+                                "running")
+
+    def stop(self, run_id: str) -> Future[Any]:
+        return self._transition(run_id, "stop", ACTIVE, "stopped")
+
+    def _transition(self, run_id: str, op: str, allowed: tuple[str, ...],
+                    target: str) -> Future[Any]:
+        with self.lock:
+            rec = self.registry.get(run_id)
+            if rec.state not in allowed or run_id in self.busy:
+                raise WrongState(run_id, rec.state, op)
+            if op == "resume" and rec.state == "finished" and rec.total_frames is not None \
+                    and rec.status.get("frame", 0) >= rec.total_frames:
+                raise WrongState(run_id, rec.state, "resume: it trained all its frames")
+            h = self.workers.get(run_id)
+            if h is None:  # no worker: the state alone changes (resume queues the run)
+                self.registry.set_state(run_id, "pending" if op == "resume" else target)
+                done: Future[Any] = Future()
+                done.set_result(None)
+                return done
+            if op == "stop":  # answered once the worker has checkpointed and exited
+                waiter: Future[Any] = Future()
+                h.exit_waiters.append(waiter)
+                self._send(h, {"op": op})
+                return waiter
+            fut = self._send(h, {"op": op})
+            self.registry.set_state(run_id, target)
+            return fut
+
+    def restore(self, run_id: str, frame: int, mode: str | None) -> Future[Any] | dict[str, Any]:
+        """A worker's run restores itself; a run without one is opened here (a report dict)."""
+        with self.lock:
+            rec = self.registry.get(run_id)
+            h = self.workers.get(run_id)
+            if h is not None:
+                return self._send(h, {"op": "restore", "frame": frame, "mode": mode})
+            if rec.state == "pending" or run_id in self.busy:
+                raise WrongState(run_id, rec.state, "restore (it is about to start)")
+            self.busy.add(run_id)
+        try:
+            return self._restore_offline(run_id, frame, mode)
+        finally:
+            with self.lock:
+                self.busy.discard(run_id)
+
+    def _restore_offline(self, run_id: str, frame: int, mode: str | None) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        from service.run import Run
+
+        with Run.open(self.data_dir, run_id) as run:
+            report = asdict(run.restore(frame, mode=mode))
+        self.registry.truncate_samples(run_id, report["frame_after"])
+        rec = self.registry.get(run_id)
+        self.registry.set_status(run_id, {**rec.status, "frame": report["frame_after"]})
+        return report
+
+    def delete(self, run_id: str) -> None:
+        with self.lock:
+            rec = self.registry.get(run_id)
+            if run_id in self.workers or run_id in self.busy or rec.state == "pending":
+                raise WrongState(run_id, rec.state, "delete (stop it first)")
+            self.registry.delete(run_id)
+
+    # --- the supervisor thread ------------------------------------------------------------
+
+    def _send(self, h: Handle, msg: dict[str, Any]) -> Future[Any]:
+        fut: Future[Any] = Future()
+        with h.send_lock:
+            h.next_id += 1
+            h.futures[h.next_id] = fut
+            try:
+                h.conn.send({**msg, "id": h.next_id})
+            except (BrokenPipeError, OSError):
+                h.futures.pop(h.next_id)
+                fut.set_exception(WrongState("?", "exiting", str(msg.get("op"))))
+        return fut
+
+    def _supervise(self) -> None:
+        while True:
+            with self.lock:
+                handles = dict(self.workers)
+            if self.stopping.is_set() and not handles:
+                return
+            waitables: list[Any] = [h.conn for h in handles.values()]
+            waitables += [h.process.sentinel for h in handles.values()]
+            ready = set(wait(waitables, timeout=0.2)) if waitables else set()
+            if not waitables:
+                self.stopping.wait(0.2)
+            for run_id, h in handles.items():
+                if h.conn in ready:
+                    self._drain(run_id, h)
+                if h.process.sentinel in ready or not h.process.is_alive():
+                    h.process.join(1.0)
+                    if not h.process.is_alive():
+                        self._drain(run_id, h)
+                        self._finish(run_id, h)
+            if not self.stopping.is_set():
+                self._schedule()
+
+    def _drain(self, run_id: str, h: Handle) -> None:
+        try:
+            while h.conn.poll():
+                self._on_message(run_id, h, h.conn.recv())
+        except (EOFError, OSError):
+            pass  # the worker is gone; its sentinel tells the rest
+
+    def _on_message(self, run_id: str, h: Handle, msg: dict[str, Any]) -> None:
+        kind = msg.get("type")
+        if kind == "status":
+            with self.lock:
+                h.status = msg["status"]
+            self.registry.set_status(run_id, msg["status"])
+            if msg["samples"]:
+                self.registry.add_samples(run_id, msg["samples"])
+        elif kind == "truncate":
+            self.registry.truncate_samples(run_id, int(msg["frame"]))
+        elif kind == "reply":
+            fut = h.futures.pop(msg["id"], None)
+            if fut is not None:
+                if msg["ok"]:
+                    fut.set_result(msg["result"])
+                else:
+                    fut.set_exception(RemoteError(msg["error"]))
+        elif kind == "exit":
+            h.exited = msg
+
+    def _finish(self, run_id: str, h: Handle) -> None:
+        with self.lock:
+            self.workers.pop(run_id, None)
+        code = h.process.exitcode
+        ex = h.exited
+        if ex is None or ex["state"] == "failed":
+            err = ex["error"]["message"] if ex else _exit_reason(code)
+            log.error("run %s failed: %s", run_id, err)
+            self.registry.set_state(run_id, "failed", err)
+        elif ex["state"] in ("stopped", "finished"):
+            self.registry.set_state(run_id, ex["state"])
+        elif not self.stopping.is_set():  # SIGTERM to the worker alone: it stopped cleanly
+            self.registry.set_state(run_id, "stopped", "worker received SIGTERM")
+        for fut in h.futures.values():
+            if not fut.done():
+                fut.set_exception(WrongState(run_id, "exited", "finish the request"))
+        for waiter in h.exit_waiters:
+            waiter.set_result(None)
+        h.conn.close()
+
+    def _schedule(self) -> None:
+        with self.lock:
+            if len(self.workers) >= self.settings.max_concurrent_runs:
+                return
+            records = self.registry.all()
+            used = sum(r.memory_bytes for r in records if r.id in self.workers)
+            for rec in records:
+                if len(self.workers) >= self.settings.max_concurrent_runs:
+                    break
+                if rec.state != "pending" or rec.id in self.busy:
+                    continue
+                if used + rec.memory_bytes > self.settings.memory_budget_bytes:
+                    break  # first come, first served: a big run is not overtaken
+                used += rec.memory_bytes
+                self._spawn(rec)
+
+    def _spawn(self, rec: RunRecord) -> None:
+        parent, child = self.ctx.Pipe(duplex=True)
+        opts = WorkerOptions(str(self.data_dir), rec.id, rec.total_frames,
+                             self.settings.torch_threads, self.settings.status_interval_s,
+                             os.getpid())
+        proc = self.ctx.Process(target=worker_main, args=(opts, child),
+                                name=f"simguard-run-{rec.id}")
+        proc.start()
+        child.close()
+        self.workers[rec.id] = Handle(proc, parent, status=dict(rec.status))
+        self.registry.set_state(rec.id, "running")
+        log.info("run %s: worker pid %s", rec.id, proc.pid)
+
+
+def default_config(env_id: str) -> RunConfig:
+    """The daemon's demonstration run: small enough to train visibly on two cores."""
+    return RunConfig(env_id=env_id, seed=0, hidden_sizes=(64, 64), replay_capacity=50_000,
+                     block_size=1_000, learning_starts=1_000, epsilon_decay_frames=20_000)
+
+
+def _exit_reason(code: int | None) -> str:
+    if code is not None and code < 0:
+        return f"worker process killed by {signal.Signals(-code).name}"
+    return f"worker process exited with code {code} without a report"
