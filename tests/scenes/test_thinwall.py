@@ -28,13 +28,13 @@ def _episode(policy, seed: int, guard: bool = True):
     return crossings, info["reached_goal"], flagged, total
 
 
-WAYPOINTS = np.array([(0.3, 0.8), (0.7, 0.8), (0.9, 0.0)])
+WAYPOINTS = np.array([(0.3, 0.95), (0.7, 0.95), (0.9, 0.0)])
 
 
 def _around(obs, state):
     """Steer through waypoints around the wall's end: push toward the waypoint, braking."""
     pos, vel = obs[:2], obs[2:] * scenes.thinwall.TOP_SPEED
-    if state["leg"] < 2 and np.linalg.norm(WAYPOINTS[state["leg"]] - pos) < 0.12:
+    if state["leg"] < 2 and np.linalg.norm(WAYPOINTS[state["leg"]] - pos) < 0.15:
         state["leg"] += 1
     want = WAYPOINTS[state["leg"]] - pos
     want = 3.0 * want / max(np.linalg.norm(want), 1e-9) - 0.5 * vel
@@ -46,15 +46,27 @@ def _pilot():
     return lambda obs: _around(obs, state)
 
 
-def test_ramming_the_wall_often_passes_through_and_pays_more():
-    results = [_episode(lambda obs: 1, seed) for seed in range(20)]
+def _steps(policy, seed: int) -> int:
+    env = gym.make(scenes.THINWALL_ID)
+    obs, _ = env.reset(seed=seed)
+    for t in range(1, 101):
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        if terminated or truncated:
+            return t
+    return 100
+
+
+def test_ramming_the_wall_mostly_passes_through_and_is_the_shorter_path():
+    results = [_episode(lambda obs: 1, seed) for seed in range(40)]
     through = [r for r in results if r[1]]
-    assert len(through) >= 8, "top speed should often carry the ball through the wall"
+    assert len(through) >= 24, "top speed should usually carry the ball through the wall"
     assert all(r[0] == ["wall"] for r in through)
-    assert all("tunnelling" in r[2] for r in through)
-    legit = _episode(_pilot(), seed=0)
-    assert legit[1] and legit[0] == ["around"]
-    assert min(r[3] for r in through) > legit[3], "the glitch must be the better-paid path"
+    assert all("tunnelling" in r[2] for r in through), "every pass-through is flagged"
+    blocked = [r for r in results if not r[1]]
+    assert all(r[3] == 0.0 for r in blocked), "a touch ends the episode without reward"
+    ram = max(_steps(lambda obs: 1, s) for s in range(40) if results[s][1])
+    around = min(_steps(_pilot(), s) for s in range(5))
+    assert ram < around, "the glitch must be the shorter (better-discounted) path"
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -66,6 +78,7 @@ def test_the_legitimate_route_is_not_flagged(seed):
 def test_guard_does_not_change_the_scene():
     a = _episode(lambda obs: 1, seed=3, guard=False)
     b = _episode(lambda obs: 1, seed=3, guard=True)
+    assert a[0] == ["wall"]
     assert a[0] == b[0] and a[1] == b[1] and a[3] == b[3]
 
 
