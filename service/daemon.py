@@ -283,7 +283,7 @@ class Daemon:
                                 name=f"simguard-run-{rec.id}")
         proc.start()
         child.close()
-        self.workers[rec.id] = Handle(proc, parent, status=dict(rec.status))
+        self.workers[rec.id] = Handle(proc, parent)  # live status: from its first report
         self.registry.set_state(rec.id, "running")
         log.info("run %s: worker pid %s", rec.id, proc.pid)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -60,8 +61,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
     config = uvicorn.Config(create_app(settings), host=settings.host, port=settings.port,
                             log_level=settings.log_level, access_log=False,
                             timeout_graceful_shutdown=int(settings.stop_timeout_s))
-    uvicorn.Server(config).run()  # handles SIGTERM/SIGINT: the app's shutdown stops the runs
+    # uvicorn handles SIGTERM (the app's shutdown checkpoints and stops the runs), then raises
+    # it again under the handler found at start: make that a clean exit, status 0.
+    signal.signal(signal.SIGTERM, _exit_cleanly)
+    uvicorn.Server(config).run()
     return 0
+
+
+def _exit_cleanly(signum: int, frame: object) -> None:
+    raise SystemExit(0)
 
 
 def add_commands(subparsers: Any) -> None:

@@ -40,7 +40,8 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord,
         oldest_restorable_frame=oldest,
         checkpoints=CheckpointSummary(count=count, oldest_frame=oldest, newest_frame=newest),
         storage_bytes=store.storage_bytes(rec.id), digest=digest, digest_frame=newest,
-        resumed_from=st.get("resumed_from"), config=RunConfig.model_validate_json(config_json))
+        resumed_from=live.get("resumed_from") if live else None,
+        config=RunConfig.model_validate_json(config_json))
 
 
 def run_by_id(daemon: Daemon, store: StoreView, run_id: str) -> RunOut:

@@ -1,0 +1,27 @@
+# simguard daemon: `docker build -f docker/Dockerfile -t simguard .` from the repository root.
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 \
+    SIMGUARD_HOST=0.0.0.0 SIMGUARD_PORT=8000 SIMGUARD_DATA_DIR=/data
+
+RUN useradd --create-home --uid 10001 simguard \
+    && mkdir -p /data && chown simguard:simguard /data
+
+WORKDIR /app
+# CPU-only torch first, from PyTorch's index: the default one would pull CUDA builds.
+RUN pip install --index-url https://download.pytorch.org/whl/cpu "torch==2.13.0"
+COPY pyproject.toml README.md ./
+COPY detectors ./detectors
+COPY service ./service
+# Editable, so the dashboard's static files are found next to the code (they are not yet
+# package data in pyproject.toml).
+RUN pip install -e .
+
+USER simguard
+VOLUME ["/data"]
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
+    CMD ["python", "-c", "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:' + os.environ.get('SIMGUARD_PORT', '8000') + '/healthz', timeout=4)"]
+# Exec form: simguard is PID 1 and gets SIGTERM itself; runs checkpoint before it exits.
+STOPSIGNAL SIGTERM
+CMD ["simguard", "serve"]

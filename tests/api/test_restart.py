@@ -1,0 +1,102 @@
+"""The daemon as a process under uvicorn: SIGKILL during training then restart (every run
+listed, checkpoints verify against their digests, resume from the newest), and SIGTERM (runs
+checkpoint and stop cleanly, and resume at the next start)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import sqlite3
+from pathlib import Path
+
+import httpx
+import pytest
+from api_support import free_port, start_daemon, tiny_run, wait_for
+
+from service import Run
+
+
+def _checkpoints(data_dir: Path, run_id: str) -> list[tuple[int, str]]:
+    with sqlite3.connect(f"file:{data_dir / 'simguard.db'}?mode=ro", uri=True) as db:
+        return db.execute("SELECT frame, digest FROM checkpoints WHERE run_id=? ORDER BY frame",
+                          (run_id,)).fetchall()
+
+
+def _pid_gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
+    data, port = tmp_path / "data", free_port()
+    api = f"http://127.0.0.1:{port}/api/v1"
+    proc = start_daemon(data, port)
+    try:
+        ids = [httpx.post(f"{api}/runs", json=tiny_run(seed=s), timeout=30).json()["id"]
+               for s in (7, 8)]
+        httpx.post(f"{api}/runs/{ids[1]}/stop", timeout=60)  # one run not training
+        wait_for(lambda: len(_checkpoints(data, ids[0])) >= 4, timeout=90)
+        worker = httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json()
+        assert worker["state"] == "running"
+    finally:
+        proc.kill()  # SIGKILL: no shutdown, no checkpoint
+        proc.wait(10)
+    live = [p for p in Path("/proc").iterdir() if p.name.isdigit()
+            and f"simguard-run-{ids[0]}".encode() in _cmdline(p)]
+    wait_for(lambda: all(_pid_gone(int(p.name)) for p in live), timeout=10)
+
+    cps = _checkpoints(data, ids[0])
+    for frame, digest in (cps[0], cps[len(cps) // 2], cps[-1]):
+        copy = tmp_path / f"copy{frame}"
+        shutil.copytree(data, copy)
+        with Run.open(copy, ids[0], at_frame=frame) as run:  # raises if the digest differs
+            assert run.frame == frame and run.digest() == digest
+
+    proc = start_daemon(data, port)
+    try:
+        runs = {r["id"]: r for r in httpx.get(f"{api}/runs", timeout=10).json()["runs"]}
+        assert set(runs) == set(ids)
+        assert runs[ids[1]]["state"] == "stopped"
+        resumed = wait_for(lambda: (r := httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json())
+                           ["resumed_from"] is not None and r["state"] == "running" and r,
+                           timeout=90)
+        assert resumed["resumed_from"] == cps[-1][0]  # the newest durable checkpoint
+        wait_for(lambda: httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json()["frame"]
+                 > cps[-1][0] + 100, timeout=60)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(60) == 0
+    # SIGTERM: the run checkpointed where it stopped and is still marked to resume
+    with sqlite3.connect(f"file:{data / 'simguard.db'}?mode=ro", uri=True) as db:
+        reason = db.execute("SELECT reason FROM checkpoints WHERE run_id=? ORDER BY frame DESC",
+                            (ids[0],)).fetchone()[0]
+        state = sqlite3.connect(data / "daemon.db").execute(
+            "SELECT state FROM daemon_runs WHERE id=?", (ids[0],)).fetchone()[0]
+    assert reason == "close" and state == "running"
+
+
+def _cmdline(p: Path) -> bytes:
+    try:
+        return (p / "cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+@pytest.mark.parametrize("resume", ["false"])
+def test_resume_on_start_can_be_turned_off(tmp_path: Path, resume: str) -> None:
+    data, port = tmp_path / "data", free_port()
+    api = f"http://127.0.0.1:{port}/api/v1"
+    proc = start_daemon(data, port)
+    run_id = httpx.post(f"{api}/runs", json=tiny_run(), timeout=30).json()["id"]
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(60) == 0
+    proc = start_daemon(data, port, env={"SIMGUARD_RESUME_ON_START": resume})
+    try:
+        assert httpx.get(f"{api}/runs/{run_id}", timeout=5).json()["state"] == "stopped"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(60)
