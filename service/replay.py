@@ -59,6 +59,8 @@ class ReplayMemory:
         }
         self.added = 0  # seq of the next transition
         self.size = 0
+        # SHA-256 of block j's slots, valid while those slots are unchanged (see hash_into)
+        self._block_hashes: dict[int, bytes] = {}
 
     @property
     def start(self) -> int:
@@ -141,9 +143,17 @@ class ReplayMemory:
                 out[k][off : off + s1 - s0] = v[s0:s1]
         return out
 
+    def any_flagged(self, lo: int, hi: int) -> bool:
+        """Whether a held transition with seq in [lo, hi) carries a detector finding."""
+        flagged = self._data["flagged"]
+        return any(flagged[s0:s1].any() for s0, s1, _ in self._segments(lo, hi))
+
     def write(self, lo: int, arrays: Arrays) -> None:
         """Put transitions (seq lo, lo+1, ...) into their slots; extent is set separately."""
         n = len(arrays["frame"])
+        b = self.block_size
+        for j in range(lo // b + 1, (lo + n - 1) // b + 2):
+            self._block_hashes.pop(j, None)
         for s0, s1, off in self._segments(lo, lo + n):
             for k, v in self._data.items():
                 v[s0:s1] = arrays[k][off : off + s1 - s0]
@@ -154,14 +164,38 @@ class ReplayMemory:
             raise InvalidValue("replay extent", (start, added),
                                f"must be 0 <= start <= added, span <= {self.capacity}")
         self.added, self.size = added, added - start
+        b = self.block_size
+        self._block_hashes = {j: v for j, v in self._block_hashes.items() if j * b <= added}
 
     def frames(self) -> NDArray[np.int64]:
         return self.export(self.start, self.added)["frame"]
 
-    def hash_into(self, h: hashlib._Hash) -> None:
-        """Feed the held transitions, oldest first, field by field, into h."""
+    def hash_into(self, h: hashlib._Hash, cached: bool = True) -> None:
+        """Feed the held transitions into h, oldest first: the extent, then one SHA-256 per
+        block-aligned piece (field by field). Whole blocks' hashes are cached, so a digest
+        costs O(capacity / block_size + block_size); `cached=False` recomputes every piece
+        from the slots (the two give the same result while the cache is right)."""
         h.update(np.array([self.start, self.added], np.int64).tobytes())
+        b = self.block_size
+        lo = self.start
+        while lo < self.added:
+            j = lo // b + 1
+            hi = min(j * b, self.added)
+            whole = lo == (j - 1) * b and hi == j * b
+            if whole and cached and j in self._block_hashes:
+                h.update(self._block_hashes[j])
+                lo = hi
+                continue
+            piece = self._piece_hash(lo, hi)
+            if whole:
+                self._block_hashes[j] = piece
+            h.update(piece)
+            lo = hi
+
+    def _piece_hash(self, lo: int, hi: int) -> bytes:
+        ph = hashlib.sha256()
         for k in FIELDS:
             v = self._data[k]
-            for s0, s1, _ in self._segments(self.start, self.added):
-                h.update(np.ascontiguousarray(v[s0:s1]).data)
+            for s0, s1, _ in self._segments(lo, hi):
+                ph.update(np.ascontiguousarray(v[s0:s1]).data)
+        return ph.digest()

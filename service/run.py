@@ -248,8 +248,10 @@ class Run:
         obs = None if self.episode.needs_reset else self.obs
         tensors, meta = checkpoint.capture(self.learner, self.counters, self.gens, self.replay,
                                            self.episode, physics_state(self.env), obs)
-        self.storage.put_checkpoint(self.frame, self.replay.added, self.replay.size,
-                                    self.digest(), tensors, meta, reason)
+        self.storage.put_checkpoint(
+            self.frame, self.replay.added, self.replay.size,
+            digest(self.learner, self.counters, self.gens, self.replay, cached=True), tensors,
+            meta, reason)
 
     def take_buffers(self, before_frame: int) -> Commit:
         """Buffered records for a restore's commit; metrics of discarded frames are dropped."""

@@ -2,7 +2,8 @@
 
 The digest is a SHA-256 over a canonical encoding of the whole learning state: every tensor of
 the learner (online, target, optimizer) by sorted name with dtype and shape, the counters and
-generator states as sorted JSON, then the replay memory's contents oldest first. The env's
+generator states as sorted JSON, then the replay memory's extent and contents oldest first
+(one SHA-256 per block-aligned piece, so whole blocks' hashes can be cached). The env's
 physics state is not part of it: a restore starts a fresh episode by default.
 """
 
@@ -65,7 +66,10 @@ class Generators:
         self.torch.set_state(torch_state)
 
 
-def digest(learner: Learner, counters: Counters, gens: Generators, replay: ReplayMemory) -> str:
+def digest(learner: Learner, counters: Counters, gens: Generators, replay: ReplayMemory,
+           cached: bool = False) -> str:
+    """`cached=True` reuses the replay memory's block hashes (checkpoints, every block);
+    the default recomputes everything from the live state."""
     h = hashlib.sha256(DIGEST_VERSION)
     tensors = learner.tensors()
     for name in sorted(tensors):
@@ -76,5 +80,5 @@ def digest(learner: Learner, counters: Counters, gens: Generators, replay: Repla
                "updates": learner.updates}
     h.update(json.dumps(scalars, sort_keys=True).encode())
     h.update(gens.torch_state().numpy().tobytes())
-    replay.hash_into(h)
+    replay.hash_into(h, cached=cached)
     return h.hexdigest()

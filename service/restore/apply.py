@@ -57,7 +57,9 @@ def _rows_of(arrays: Arrays, reason: str) -> list[tuple[int, int, str, bytes]]:
 
 
 def _reseed(run: Run, plan: RestorePlan) -> int:
-    key = f"{run.config.seed}:{run.id}:{len(run.restores())}:{plan.frame_after}".encode()
+    count = run.storage.conn.execute("SELECT COUNT(*) FROM restores WHERE run_id=?",
+                                     (run.id,)).fetchone()[0]
+    key = f"{run.config.seed}:{run.id}:{count}:{plan.frame_after}".encode()
     return int.from_bytes(hashlib.sha256(key).digest()[:8], "little") >> 1
 
 
@@ -74,7 +76,7 @@ def apply_plan(run: Run, plan: RestorePlan, reason: str, pending: tuple[Transiti
     d_lo, d_hi = plan.discard
     held_lo = max(d_lo, replay.start)
     quarantine = _rows_of(replay.export(held_lo, d_hi), "discarded by restore") \
-        if held_lo < d_hi else []
+        if held_lo < d_hi and replay.any_flagged(held_lo, d_hi) else []
     evicted_hi = min(d_hi, replay.start)  # discarded transitions only Storage still holds
     for j in range(d_lo // b + 1, (evicted_hi - 1) // b + 2) if d_lo < evicted_hi else ():
         arr = blocks[j] if j in blocks else storage.read_block(j)

@@ -87,3 +87,34 @@ def test_eviction_block_and_seq_lookup() -> None:
     assert m.first_seq_at_or_after(5) == 5
     assert m.first_seq_at_or_after(0) is None  # frame 0 was evicted
     assert m.first_seq_at_or_after(100) == m.added
+
+
+@settings(max_examples=60, deadline=None)
+@given(ops=st.lists(st.tuples(st.sampled_from(["add", "rewind", "digest"]),
+                              st.integers(1, 45)), max_size=25))
+def test_cached_block_hashes_agree_with_a_full_recompute(ops: list[tuple[str, int]]) -> None:
+    m = ReplayMemory(capacity=30, obs_shape=(2,), action_dims=1, block_size=10)
+    frame = 0
+    history: dict[int, Transition] = {}
+    for op, n in ops:
+        if op == "add":
+            for _ in range(n):
+                t = transition(frame, obs_dim=2, reward=float(frame))
+                history[m.added] = t
+                m.add(t)
+                frame += 1
+        elif op == "rewind":  # move back n, reload what the ring lost from `history`
+            added = max(0, m.added - n)
+            start = max(0, added - m.capacity)
+            lost = [history[s] for s in range(start, min(added, m.start))]
+            if lost:
+                arr = m.empty_arrays(len(lost))
+                for i, t in enumerate(lost):
+                    for k in arr:
+                        arr[k][i] = getattr(t, k, t.flagged) if k != "flagged" else t.flagged
+                m.write(start, arr)
+            m.set_extent(start, added)
+        cached, full = hashlib.sha256(), hashlib.sha256()
+        m.hash_into(cached, cached=True)
+        m.hash_into(full, cached=False)
+        assert cached.digest() == full.digest()
