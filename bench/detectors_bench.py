@@ -22,11 +22,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
+_HERE = Path(__file__).resolve().parent
+# Run as a script, Python puts bench/ first on sys.path, where bench/scenes.py would shadow the
+# top-level `scenes` package; imports must resolve against the repository root instead.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+sys.path.insert(0, str(_HERE.parent))
 
-from bench.faults import KINDS, FaultInjector, Trial, run_trials
-from bench.scenes import BlowupRun, WallShot, blowup_run, clean_run, thin_wall_suite
-from detectors import GuardConfig, PhysicsGuard, Profile, shipped_profile
+from bench.faults import KINDS, FaultInjector, Trial, run_trials  # noqa: E402
+from bench.scenes import BlowupRun, WallShot, blowup_run, clean_run, thin_wall_suite  # noqa: E402
+from detectors import GuardConfig, PhysicsGuard, Profile, shipped_profile  # noqa: E402
 
 ENVS: tuple[str, ...] = (
     "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5", "HumanoidStandup-v5",
@@ -98,6 +102,8 @@ def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
             "raw_us": float(np.median(r)), "guard_us": float(np.median(g)),
             "overhead": float(np.median(g / r - 1.0)),
             "overhead_p10_p90": [float(x) for x in np.percentile(g / r - 1.0, [10, 90])],
+            # Fastest block of each: what the code costs when it had the cores to itself.
+            "overhead_fastest_blocks": float(g.min() / r.min() - 1.0),
             "trajectories_identical": identical,
             # Other processes share these cores: a high load makes the numbers noisy.
             "load_average_1min": os.getloadavg()[0]}
@@ -288,7 +294,8 @@ def print_table(result: dict[str, Any]) -> None:
     for env_id, c in m["overhead"].items():
         print(f"  {env_id:14s} raw {c['raw_us']:7.1f} us  guard {c['guard_us']:7.1f} us  "
               f"overhead {_pct(c['overhead'])} (p10-p90 {_pct(c['overhead_p10_p90'][0])} .. "
-              f"{_pct(c['overhead_p10_p90'][1])})  identical={c['trajectories_identical']}  "
+              f"{_pct(c['overhead_p10_p90'][1])}, fastest blocks "
+              f"{_pct(c['overhead_fastest_blocks'])})  identical={c['trajectories_identical']}  "
               f"load {c['load_average_1min']:.1f}")
     print("\nacceptance")
     for k, v in result["acceptance"].items():
@@ -382,10 +389,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="about a minute instead of ~15")
     parser.add_argument("--json", type=Path, help="write the full results here")
     parser.add_argument("--seed", type=int, default=1, help="base seed (not 0; default 1)")
+    parser.add_argument("--overhead-only", action="store_true",
+                        help="only the overhead measurement (to rerun it on a quiet machine)")
     args = parser.parse_args(argv)
     if args.seed == 0:
         parser.error("seed 0 is what the profiles are calibrated on; benchmark with another")
-    result = run(QUICK if args.quick else FULL, args.seed, sys.stderr)
+    plan = QUICK if args.quick else FULL
+    if args.overhead_only:
+        for i, env_id in enumerate(plan.overhead_envs):
+            c = overhead(env_id, plan.overhead_blocks, plan.overhead_block_steps,
+                         [args.seed, PART["overhead"], i],
+                         GuardConfig(profile=shipped_profile(env_id) or Profile(model=env_id)))
+            print(json.dumps(c))
+        return 0
+    result = run(plan, args.seed, sys.stderr)
     print_table(result)
     if args.json:
         args.json.write_text(json.dumps(result, indent=1, default=str) + "\n")
