@@ -80,22 +80,25 @@ def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
     last_obs: dict[int, Any] = {}
     for env in (raw, guarded):
         last_obs[id(env)], _ = env.reset(seed=reset_seeds[0])
-    per_block: dict[str, list[float]] = {"raw": [], "guard": []}
+    per_block: dict[str, list[float]] = {"raw": [], "guard": [], "raw_cpu": [], "guard_cpu": []}
     identical = True
     for b in range(blocks):
         actions = rng.uniform(low, high, size=(block_steps, low.size))
         order = (raw, guarded) if b % 2 == 0 else (guarded, raw)
         for env in order:
-            total = 0
+            wall = cpu = 0
             for a in actions:
-                t0 = time.perf_counter_ns()
+                t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
                 obs, _, term, trunc, _ = env.step(a)
-                total += time.perf_counter_ns() - t0
+                cpu += time.thread_time_ns() - c0
+                wall += time.perf_counter_ns() - t0
                 if term or trunc:
                     used[id(env)] += 1
                     obs, _ = env.reset(seed=reset_seeds[used[id(env)]])
                 last_obs[id(env)] = obs
-            per_block["raw" if env is raw else "guard"].append(total / block_steps / 1000.0)
+            name = "raw" if env is raw else "guard"
+            per_block[name].append(wall / block_steps / 1000.0)
+            per_block[name + "_cpu"].append(cpu / block_steps / 1000.0)
         identical &= bool(np.array_equal(last_obs[id(raw)], last_obs[id(guarded)]))
     r, g = np.array(per_block["raw"]), np.array(per_block["guard"])
     return {"env": env_id, "blocks": blocks, "block_steps": block_steps,
@@ -104,6 +107,10 @@ def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
             "overhead_p10_p90": [float(x) for x in np.percentile(g / r - 1.0, [10, 90])],
             # Fastest block of each: what the code costs when it had the cores to itself.
             "overhead_fastest_blocks": float(g.min() / r.min() - 1.0),
+            # CPU time of this thread: blind to time spent descheduled by other processes.
+            "overhead_cpu": float(np.median(np.array(per_block["guard_cpu"])
+                                            / np.array(per_block["raw_cpu"]) - 1.0)),
+            "raw_cpu_us": float(np.median(per_block["raw_cpu"])),
             "trajectories_identical": identical,
             # Other processes share these cores: a high load makes the numbers noisy.
             "load_average_1min": os.getloadavg()[0]}
@@ -294,8 +301,8 @@ def print_table(result: dict[str, Any]) -> None:
     for env_id, c in m["overhead"].items():
         print(f"  {env_id:14s} raw {c['raw_us']:7.1f} us  guard {c['guard_us']:7.1f} us  "
               f"overhead {_pct(c['overhead'])} (p10-p90 {_pct(c['overhead_p10_p90'][0])} .. "
-              f"{_pct(c['overhead_p10_p90'][1])}, fastest blocks "
-              f"{_pct(c['overhead_fastest_blocks'])})  identical={c['trajectories_identical']}  "
+              f"{_pct(c['overhead_p10_p90'][1])}); cpu time {_pct(c['overhead_cpu'])}  "
+              f"identical={c['trajectories_identical']}  "
               f"load {c['load_average_1min']:.1f}")
     print("\nacceptance")
     for k, v in result["acceptance"].items():
