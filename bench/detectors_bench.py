@@ -391,6 +391,21 @@ def run(plan: Plan, seed: int, log: Any) -> dict[str, Any]:
             "overhead": costs}
 
 
+def _strict(value: Any) -> Any:
+    """Plain JSON: a diverged run's NaN/Inf become strings ("nan") rather than invalid JSON."""
+    if isinstance(value, dict):
+        return {str(k): _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if np.isfinite(value) else repr(float(value))
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    return str(value)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="about a minute instead of ~15")
@@ -412,7 +427,7 @@ def main(argv: list[str] | None = None) -> int:
     result = run(plan, args.seed, sys.stderr)
     print_table(result)
     if args.json:
-        args.json.write_text(json.dumps(result, indent=1, default=str) + "\n")
+        args.json.write_text(json.dumps(_strict(result), indent=1, allow_nan=False) + "\n")
         print(f"wrote {args.json}")
     return 0
 
