@@ -28,8 +28,9 @@ from detectors.snapshot import (
     MujocoRays,
     Snapshot,
     SnapshotReader,
+    snapshot_layout,
 )
-from detectors.tunnelling import TunnellingConfig, bodies_to_check, tunnelling
+from detectors.tunnelling import TunnellingConfig, geoms_to_check, tunnelling
 
 ExtraDetector = Callable[[Snapshot | None, Snapshot, Any], list[Violation]]
 
@@ -97,11 +98,12 @@ class DetectorSuite:
         self._glance = all(self._on.values()) and not self.extra
         # Weights over the whole of Snapshot.flat, zero outside the part each test reads, so
         # that each test is one multiply and one dot product with no slicing.
-        size = facts.nq + facts.nv + facts.na + 3 * facts.nu + 2 + 3 * facts.nbody
+        size = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody,
+                               facts.ngeom)[-1] + 9 * facts.ngeom
         self._state_weight = np.zeros(size)
         self._state_weight[self.instability.state] = self.instability.state_weight
         self._move_weight = np.zeros(size)
-        self._move_weight[self.tunnelling.positions] = self.tunnelling.inv_move_sq
+        self._move_weight[self.tunnelling.positions] = self.tunnelling.inv_jump_sq
         self._move_weight[~np.isfinite(self._move_weight)] = 0.0
 
     def clean_at_a_glance(self, prev: Snapshot, cur: Snapshot, action: Any,
@@ -118,7 +120,7 @@ class DetectorSuite:
             return False
         # No coordinate moved over a third of its body's trigger (squared) => no body moved
         # farther than its trigger; if one did, the exact per-body test decides.
-        if not (delta * delta * self._move_weight).max() <= 1.0 / 3.0 and bodies_to_check(
+        if not (delta * delta * self._move_weight).max() <= 1.0 / 3.0 and geoms_to_check(
                 prev, cur, self.tunnelling).size:
             return False
         work = float((now[en.force] * en.work_gear) @ delta[en.work_index])

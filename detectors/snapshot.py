@@ -34,8 +34,10 @@ class Snapshot(NamedTuple):
     """Physics state after one env step (or a reset). Immutable: a tuple over private copies.
 
     One copy of MjData's vectors (`flat`, cut by `layout` into qpos | qvel | act | ctrl |
-    actuator_length | actuator_force | energy (potential, kinetic) | body positions) keeps the
-    read to a few numpy calls. The named parts are read-only views; the detectors read `flat`
+    actuator_length | actuator_force | energy (potential, kinetic) | body positions | geom
+    positions | geom orientations) keeps the read to a few numpy calls. The positions are
+    MjData's kinematics as mj_step leaves them, i.e. at the start of the last substep. The
+    named parts are read-only views; the detectors read `flat`
     directly (never writing it), since a writeable flag costs as much as a detector check.
     `energy` is MuJoCo's potential + kinetic energy (detectors/energy.py says for which
     instant), and the actuator values describe the same instant. `contact_depth` is the
@@ -89,7 +91,17 @@ class Snapshot(NamedTuple):
     @property
     def body_pos(self) -> NDArray[np.float64]:
         """World positions of the body frames, (nbody, 3)."""
-        return _read_only(self.flat[self.layout[6] :].reshape(-1, 3))
+        return _read_only(self.flat[self.layout[6] : self.layout[7]].reshape(-1, 3))
+
+    @property
+    def geom_pos(self) -> NDArray[np.float64]:
+        """World positions of the geom centres, (ngeom, 3)."""
+        return _read_only(self.flat[self.layout[7] : self.layout[8]].reshape(-1, 3))
+
+    @property
+    def geom_mat(self) -> NDArray[np.float64]:
+        """World orientations of the geoms, (ngeom, 9) row-major rotation matrices."""
+        return _read_only(self.flat[self.layout[8] :].reshape(-1, 9))
 
     @property
     def active_contacts(self) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
@@ -212,8 +224,7 @@ class ModelFacts:
     collide: NDArray[np.bool_]
     same_tree: NDArray[np.bool_]
     initial_overlap: NDArray[np.float64]
-    body_size: NDArray[np.float64]
-    body_candidates: tuple[NDArray[np.int32], ...]
+    geom_movable: NDArray[np.bool_]  # on a body that is not welded to the world
     velocity_limit: NDArray[np.float64]
     body_names: tuple[str, ...]
     geom_names: tuple[str, ...]
@@ -227,16 +238,6 @@ class ModelFacts:
         collide = _collision_mask(model)
         root = model.body_rootid[model.geom_bodyid]
         same_tree = (root[:, None] == root[None, :]) & (root[:, None] != 0)
-        body_size = np.full(model.nbody, math.inf)
-        candidates = []
-        for b in range(model.nbody):
-            own = np.flatnonzero(model.geom_bodyid == b)
-            own = own[collide[own].any(axis=1)] if own.size else own
-            if own.size:
-                body_size[b] = float(thick[own].min())
-                candidates.append(np.flatnonzero(collide[own].any(axis=0)).astype(np.int32))
-            else:
-                candidates.append(np.zeros(0, dtype=np.int32))
         return cls(
             name=name or model.names.split(b"\0", 1)[0].decode(),
             timestep=float(model.opt.timestep),
@@ -251,8 +252,7 @@ class ModelFacts:
             collide=collide,
             same_tree=same_tree,
             initial_overlap=_initial_overlap(model, model.ngeom),
-            body_size=body_size,
-            body_candidates=tuple(candidates),
+            geom_movable=model.body_weldid[model.geom_bodyid] != 0,
             velocity_limit=_velocity_limits(model),
             body_names=tuple(model.body(i).name or f"body{i}" for i in range(model.nbody)),
             geom_names=tuple(model.geom(i).name or f"geom{i}" for i in range(model.ngeom)),
@@ -268,9 +268,11 @@ _EMPTY_I = np.zeros(0, dtype=np.int32)
 _EMPTY_I.flags.writeable = False
 
 
-def snapshot_layout(nq: int, nv: int, na: int, nu: int) -> tuple[int, ...]:
-    """Cut points of Snapshot.flat; the body positions run from the last one to the end."""
-    return tuple(int(x) for x in np.cumsum((nq, nv, na, nu, nu, nu, 2)))
+def snapshot_layout(nq: int, nv: int, na: int, nu: int, nbody: int = 0,
+                    ngeom: int = 0) -> tuple[int, ...]:
+    """Cut points of Snapshot.flat: ends of qpos, qvel, act, ctrl, actuator lengths, forces,
+    energies, body positions and geom positions; geom orientations run to the end."""
+    return tuple(int(x) for x in np.cumsum((nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom)))
 
 
 class SnapshotReader:
@@ -286,10 +288,14 @@ class SnapshotReader:
         self._data = data
         self._energy = data.energy
         self._parts = (data.qpos, data.qvel, data.act, data.ctrl, data.actuator_length,
-                       data.actuator_force, data.energy, data.xpos.reshape(-1))
-        if not np.shares_memory(self._parts[-1], data.xpos):
-            raise TypeError("MjData.xpos is not contiguous; cannot take a flat view of it")
-        self._layout = snapshot_layout(model.nq, model.nv, model.na, model.nu)
+                       data.actuator_force, data.energy, data.xpos.reshape(-1),
+                       data.geom_xpos.reshape(-1), data.geom_xmat.reshape(-1))
+        for name, view in (("xpos", self._parts[-3]), ("geom_xpos", self._parts[-2]),
+                           ("geom_xmat", self._parts[-1])):
+            if not np.shares_memory(view, getattr(data, name)):
+                raise TypeError(f"MjData.{name} is not contiguous; cannot take a flat view")
+        self._layout = snapshot_layout(model.nq, model.nv, model.na, model.nu, model.nbody,
+                                       model.ngeom)
         self._warning = data.warning.number
         if self._warning.dtype != np.int32:
             raise TypeError(f"MjData.warning.number has dtype {self._warning.dtype}, not int32")
@@ -329,36 +335,48 @@ class SnapshotReader:
 
 
 class RayCaster(Protocol):
-    def first_hit(
-        self, origin: NDArray[np.float64], end: NDArray[np.float64], geoms: NDArray[np.int32]
-    ) -> tuple[int, float]:
-        """Nearest of `geoms` whose surface the segment origin->end crosses: (geom, fraction
-        along the segment in [0, 1]), or (-1, inf) when none does."""
+    """The geometry queries the tunnelling detector needs, answered behind the adapter."""
+
+    def end_of_step_poses(self, frame: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Geom centres (ngeom, 3) and orientations (ngeom, 9) at the end of the current step
+        (the snapshot's lag one substep behind)."""
+        ...
+
+    def crosses(self, geom: int, start: NDArray[np.float64], end: NDArray[np.float64]) -> float:
+        """Fraction in [0, 1] along start -> end (in `geom`'s own frame) where the segment
+        meets geom's surface, or -1 when it does not."""
         ...
 
 
 class MujocoRays:
-    """Exact ray/geom intersection on the current MjData geometry (mju_rayGeom).
+    """Exact segment/geom intersection (mju_rayGeom) and end-of-step kinematics.
 
     mj_ray would be one call, but it ignores collision filters and skips invisible geoms; the
-    candidate list per body is short, and rays are only cast after a cheap prefilter.
+    candidate lists are short, and the detector only asks after a cheap prefilter. The
+    end-of-step poses come from mj_kinematics on a private MjData (the live one is only read).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._model = model
+        self._data = data
+        self._scratch = mujoco.MjData(model)
         self._type = model.geom_type
         self._size = model.geom_size
-        self._xpos = data.geom_xpos
-        self._xmat = data.geom_xmat
+        self._origin = np.zeros(3)
+        self._identity = np.eye(3).reshape(-1)
+        self._fresh_frame: int | None = None
 
-    def first_hit(
-        self, origin: NDArray[np.float64], end: NDArray[np.float64], geoms: NDArray[np.int32]
-    ) -> tuple[int, float]:
-        vec = end - origin
-        best_geom, best = -1, math.inf
-        for g in geoms:
-            x = mujoco.mju_rayGeom(
-                self._xpos[g], self._xmat[g], self._size[g], origin, vec, int(self._type[g])
-            )
-            if 0.0 <= x <= 1.0 and x < best:
-                best_geom, best = int(g), x
-        return best_geom, best
+    def end_of_step_poses(self, frame: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        scratch = self._scratch
+        if self._fresh_frame != frame:
+            scratch.qpos[:] = self._data.qpos
+            scratch.mocap_pos[:] = self._data.mocap_pos
+            scratch.mocap_quat[:] = self._data.mocap_quat
+            mujoco.mj_kinematics(self._model, scratch)
+            self._fresh_frame = frame
+        return scratch.geom_xpos, scratch.geom_xmat
+
+    def crosses(self, geom: int, start: NDArray[np.float64], end: NDArray[np.float64]) -> float:
+        x = mujoco.mju_rayGeom(self._origin, self._identity, self._size[geom], start,
+                               end - start, int(self._type[geom]))
+        return x if 0.0 <= x <= 1.0 else -1.0

@@ -1,11 +1,17 @@
-"""tunnelling: a body whose path between two snapshots crosses a geom it can collide with.
+"""tunnelling: a geom whose centre's path between two snapshots crosses a geom it can collide
+with (it went through the other geom, or ended inside it).
 
-The ray runs from the body's previous position to its current one; a crossing of a collidable
-geom's surface means the body went through the geom or ended inside it. Two cheap prefilters
-decide when rays are cast: a body's centre can only jump clean over a geom if it moved more
-than that geom's thickness (twice the thinnest solid half-extent among the geoms it can
-collide with), and it can only end inside a geom if its contact is at least as deep as its
-own half-extent (soft contact letting it sink through). Half-spaces cannot be jumped over.
+Geom centres, not body origins, are followed: a body's origin may sit outside its own geoms
+(Humanoid's feet: 2.5 cm below the sphere), and a centre is always inside its geom. The path
+runs from the centre's previous position to its position at the end of the step (the
+snapshot's kinematics lag one substep, so a crossing in the last substep would otherwise be
+seen a step late), and it is tested in the other geom's own frame, start and end each against
+that geom's pose at the same instant: two moving limbs are judged by their relative motion.
+
+Two cheap prefilters decide when anything is cast: a centre can only jump clean over a geom
+if it moved farther than that geom is thick (twice the thinnest solid half-extent among its
+candidates), and it can only end inside a geom if its contact is at least as deep as its own
+half-extent (soft contact letting it sink through). Half-spaces cannot be jumped over.
 """
 
 from __future__ import annotations
@@ -24,50 +30,52 @@ _NONE = np.zeros(0, dtype=np.intp)
 
 @dataclass(frozen=True, eq=False)
 class TunnellingConfig:
-    move_sq: NDArray[np.float64]  # squared displacement that triggers rays, per body
-    # Per coordinate of the flat body positions, 1 / move_sq of its body: a body that moved
+    jump_sq: NDArray[np.float64]  # per geom: squared displacement that triggers a check
+    # Per coordinate of the flat geom positions, 1 / jump_sq of its geom: a geom that moved
     # farther than its trigger has a coordinate whose weighted square exceeds 1/3.
-    inv_move_sq: NDArray[np.float64]
-    positions: slice  # where Snapshot.flat holds the body positions
-    min_thickness: float  # no contact shallower than this is deep for any geom
-    body_size: NDArray[np.float64]
+    inv_jump_sq: NDArray[np.float64]
+    positions: slice  # where Snapshot.flat holds the geom centres
+    orientations: slice  # and the geom orientations
+    min_thickness: float  # no contact shallower than this is deep for any movable geom
     geom_thickness: NDArray[np.float64]
-    geom_body: NDArray[np.int32]
+    movable: NDArray[np.bool_]
     candidates: tuple[NDArray[np.int32], ...]
-    body_names: tuple[str, ...]
     geom_names: tuple[str, ...]
+    body_names: tuple[str, ...]
+    geom_body: NDArray[np.int32]
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> TunnellingConfig:
         thick = facts.geom_thickness
+        candidates = tuple(np.flatnonzero(facts.collide[g]).astype(np.int32)
+                           for g in range(facts.ngeom))
+        active = facts.geom_movable & np.array([c.size > 0 for c in candidates], dtype=bool)
         jump = np.array([2.0 * float(thick[c].min()) if c.size else np.inf
-                         for c in facts.body_candidates])
-        jump[0] = np.inf  # the world body never moves
-        move_sq = jump**2
-        inv = np.repeat(1.0 / move_sq, 3)
-        where = slice(snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu)[-1], None)
-        finite = facts.geom_thickness[np.isfinite(facts.geom_thickness)]
-        min_thick = float(finite.min()) if finite.size else np.inf
-        return cls(move_sq, inv, where, min_thick, facts.body_size, facts.geom_thickness,
-                   facts.geom_body, facts.body_candidates, facts.body_names, facts.geom_names)
+                         for c in candidates])
+        jump_sq = np.where(active, jump**2, np.inf)
+        cut = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody, facts.ngeom)
+        mine = thick[active & np.isfinite(thick)]
+        return cls(jump_sq, np.repeat(1.0 / jump_sq, 3), slice(cut[7], cut[8]),
+                   slice(cut[8], None), float(mine.min()) if mine.size else np.inf, thick,
+                   active, candidates, facts.geom_names, facts.body_names, facts.geom_body)
 
 
-def bodies_to_check(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> NDArray[np.intp]:
-    disp = cur.flat[cfg.positions] - prev.flat[cfg.positions]
-    disp *= disp
-    if (disp * cfg.inv_move_sq).max() > 1.0 / 3.0:  # see DetectorSuite.clean_at_a_glance
-        moved = disp.reshape(-1, 3).sum(axis=1) > cfg.move_sq
-    elif cur.max_depth > cfg.min_thickness:
-        moved = np.zeros(len(cfg.move_sq), dtype=bool)
+def geoms_to_check(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> NDArray[np.intp]:
+    moved = cur.flat[cfg.positions] - prev.flat[cfg.positions]
+    moved *= moved
+    if (moved * cfg.inv_jump_sq).max() > 1.0 / 3.0:  # see DetectorSuite.clean_at_a_glance
+        check = moved.reshape(-1, 3).sum(axis=1) > cfg.jump_sq
+    elif cur.max_depth >= cfg.min_thickness:
+        check = np.zeros(len(cfg.jump_sq), dtype=bool)
     else:
         return _NONE
-    if cur.max_depth > cfg.min_thickness:
+    if cur.max_depth >= cfg.min_thickness:
         depth, geom = cur.active_contacts
         deep = depth[:, None] >= cfg.geom_thickness[geom]
         if deep.any():
-            moved[cfg.geom_body[geom[deep]]] = True
-            moved[0] = False
-    return np.flatnonzero(moved)
+            check[geom[deep]] = True
+    check &= cfg.movable
+    return np.flatnonzero(check)
 
 
 def tunnelling(
@@ -76,28 +84,36 @@ def tunnelling(
 ) -> list[Violation]:
     if prev is None:
         return []
-    found: list[Violation] = []
-    check = bodies_to_check(prev, cur, cfg)
+    check = geoms_to_check(prev, cur, cfg)
     if not check.size:
-        return found
-    before, after = prev.body_pos, cur.body_pos
-    for b in check:
-        start, end = before[b], after[b]
-        moved = float(np.linalg.norm(end - start))
-        if moved == 0.0:  # a static body in deep contact: the other body is the one to check
+        return []
+    found: list[Violation] = []
+    pos0, mat0 = prev.geom_pos, prev.geom_mat
+    pos1, mat1 = rays.end_of_step_poses(cur.frame)
+    for g in check:
+        start, end = pos0[g], pos1[g]
+        best, hit = -1.0, -1
+        for h in cfg.candidates[g]:
+            # the path in h's frame: where g's centre was relative to h, and where it is now
+            a = mat0[h].reshape(3, 3).T @ (start - pos0[h])
+            b = mat1[h].reshape(3, 3).T @ (end - pos1[h])
+            x = rays.crosses(int(h), a, b)
+            if x >= 0.0 and (hit < 0 or x < best):
+                best, hit = x, int(h)
+        if hit < 0:
             continue
-        geom, fraction = rays.first_hit(start, end, cfg.candidates[b])
-        if geom < 0:
-            continue
+        distance = float(np.linalg.norm(end - start))
+        name, other = cfg.geom_names[g], cfg.geom_names[hit]
+        body = cfg.body_names[cfg.geom_body[g]]
         found.append(Violation(
             detector=TUNNELLING,
             frame=cur.frame,
-            # 1 + how far past the surface the body went, in units of its own half-extent.
-            severity=1.0 + max((1.0 - fraction) * moved / cfg.body_size[b], 1e-9),
-            message=(f"body {cfg.body_names[b]} moved {moved:.4f} m and its path crossed geom "
-                     f"{cfg.geom_names[geom]} at {fraction:.0%} of the step"),
-            evidence={"body": int(b), "body_name": cfg.body_names[b], "geom": geom,
-                      "geom_name": cfg.geom_names[geom], "fraction": fraction,
-                      "start": start, "end": end, "distance_m": moved},
+            # 1 + how far past the surface the centre went, in units of its own half-extent.
+            severity=1.0 + max((1.0 - best) * distance / cfg.geom_thickness[g], 1e-9),
+            message=(f"geom {name} (body {body}) moved {distance:.4f} m and its centre's path "
+                     f"crossed geom {other} at {best:.0%} of the step"),
+            evidence={"geom": int(g), "geom_name": name, "body_name": body, "other": hit,
+                      "other_name": other, "fraction": best, "start": start, "end": end,
+                      "distance_m": distance},
         ))
     return found

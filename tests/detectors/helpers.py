@@ -77,7 +77,8 @@ def inject_mid_step(env: gym.Env, fault: Callable[[Any, Any], None], substep: in
 
 def make_snapshot(frame: int = 1, time: float = 0.01, qpos: Any = (0.0,), qvel: Any = (0.0,),
                   ctrl: Any = (), length: Any = (), force: Any = (), energy: float = 0.0,
-                  body_pos: Any = ((0.0, 0.0, 0.0),), contact_depth: Any = (),
+                  body_pos: Any = ((0.0, 0.0, 0.0),), geom_pos: Any = (),
+                  contact_depth: Any = (),
                   contact_geom: Any = (), after_reset: bool = False,
                   warnings: Any = (0,) * 8) -> Snapshot:
     """A Snapshot built from plain values, for detector tests without MuJoCo."""
@@ -87,9 +88,12 @@ def make_snapshot(frame: int = 1, time: float = 0.01, qpos: Any = (0.0,), qvel: 
     ctrl = np.asarray(ctrl, float) if len(ctrl) else np.zeros(nu)
     length = length if len(length) else np.zeros(nu)
     force = force if len(force) else np.zeros(nu)
-    layout = snapshot_layout(len(qpos), len(qvel), 0, nu)
-    flat = np.concatenate([qpos, qvel, ctrl, length, force, [energy, 0.0],
-                           np.asarray(body_pos, float).ravel()])
+    body_pos = np.asarray(body_pos, float).reshape(-1, 3)
+    geom_pos = np.asarray(geom_pos, float).reshape(-1, 3)
+    geom_mat = np.tile(np.eye(3).ravel(), (len(geom_pos), 1))
+    layout = snapshot_layout(len(qpos), len(qvel), 0, nu, len(body_pos), len(geom_pos))
+    flat = np.concatenate([qpos, qvel, ctrl, length, force, [energy, 0.0], body_pos.ravel(),
+                           geom_pos.ravel(), geom_mat.ravel()])
     depth = np.asarray(contact_depth, float)
     geom = np.asarray(contact_geom, np.int32).reshape(-1, 2)
     return Snapshot(frame, time, energy, flat, layout, float(depth.max()) if depth.size else 0.0,

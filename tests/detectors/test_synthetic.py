@@ -122,53 +122,90 @@ def test_penetration_reports_deepest_contact():
 
 
 class SlabRays:
-    """A wall occupying 0.295 <= x <= 0.305, as geom 1."""
+    """Geom 1 is a wall occupying -0.005 <= x <= 0.005 in its own frame."""
 
-    def first_hit(self, origin, end, geoms):
-        lo, hi = 0.295, 0.305
-        x0, x1 = origin[0], end[0]
-        if x0 == x1:
-            return -1, math.inf
+    def __init__(self, end_poses=None):
+        self.end_poses = end_poses
+
+    def end_of_step_poses(self, frame):
+        return self.end_poses
+
+    def crosses(self, geom, start, end):
+        lo, hi = -0.005, 0.005
+        x0, x1 = start[0], end[0]
+        if geom != 1 or x0 == x1 or lo < x0 < hi:
+            return -1.0
         for face in (lo, hi) if x1 > x0 else (hi, lo):
             t = (face - x0) / (x1 - x0)
-            if 0 <= t <= 1 and not lo < x0 < hi:
-                return 1, t
-        return -1, math.inf
+            if 0 <= t <= 1:
+                return t
+        return -1.0
+
+
+WALL_AT = 0.3
 
 
 def _ball_tunnelling_cfg():
-    # bodies: world (0), ball (1); geoms: ball (0, body 1), wall (1, body 0)
-    move_sq = np.array([np.inf, 0.01**2])
-    positions = slice(snapshot_layout(1, 1, 0, 0)[-1], None)
-    return TunnellingConfig(move_sq, np.repeat(1 / move_sq, 3), positions, 0.005,
-                            np.array([np.inf, 0.02]), np.array([0.02, 0.005]),
-                            np.array([1, 0], np.int32),
-                            (np.zeros(0, np.int32), np.array([1], np.int32)),
-                            ("world", "ball"), ("ball", "wall"))
+    # geoms: ball (0, on body 1, movable), wall (1, on the world body)
+    jump_sq = np.array([0.01**2, np.inf])
+    cut = snapshot_layout(1, 1, 0, 0, 2, 2)
+    return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
+                            slice(cut[8], None), 0.02, np.array([0.02, 0.005]),
+                            np.array([True, False]),
+                            (np.array([1], np.int32), np.array([0], np.int32)),
+                            ("ball", "wall"), ("world", "ball"), np.array([1, 0], np.int32))
 
 
 def _ball_at(x, frame=1):
     return make_snapshot(frame=frame, qpos=[x], qvel=[0.0],
-                         body_pos=[[0.0, 0.0, 0.0], [x, 0.0, 0.0]])
+                         body_pos=[[0.0, 0.0, 0.0], [x, 0.0, 0.0]],
+                         geom_pos=[[x, 0.0, 0.0], [WALL_AT, 0.0, 0.0]])
+
+
+def _rays_ending_at(snapshot):
+    return SlabRays((snapshot.geom_pos, snapshot.geom_mat))
 
 
 def test_tunnelling_flags_a_jump_through_the_wall():
-    found = tunnelling(_ball_at(0.25), _ball_at(0.36), None, _ball_tunnelling_cfg(), SlabRays())
-    (v,) = found
-    assert v.detector == "tunnelling" and v.evidence["body_name"] == "ball"
+    cur = _ball_at(0.36)
+    (v,) = tunnelling(_ball_at(0.25), cur, None, _ball_tunnelling_cfg(), _rays_ending_at(cur))
+    assert v.detector == "tunnelling" and v.evidence["geom_name"] == "ball"
+    assert v.evidence["other_name"] == "wall"
     assert math.isclose(v.evidence["fraction"], (0.295 - 0.25) / 0.11)
 
 
+def test_tunnelling_judges_the_path_at_the_end_of_the_step():
+    """The snapshot lags a substep: the ball is still short of the wall in it, but the end
+    of the step has it beyond."""
+    cur = _ball_at(0.28)
+    end = _ball_at(0.33)
+    found = tunnelling(_ball_at(0.20), cur, None, _ball_tunnelling_cfg(), _rays_ending_at(end))
+    assert [v.detector for v in found] == ["tunnelling"]
+
+
+def test_tunnelling_uses_motion_relative_to_the_other_geom():
+    """A wall that moves along with the ball is never crossed."""
+    cfg = _ball_tunnelling_cfg()
+    prev = _ball_at(0.25)
+    moving = make_snapshot(qpos=[0.36], qvel=[0.0], body_pos=[[0, 0, 0], [0.36, 0, 0]],
+                           geom_pos=[[0.36, 0, 0], [WALL_AT + 0.11, 0, 0]])
+    assert tunnelling(prev, moving, None, cfg, _rays_ending_at(moving)) == []
+
+
 def test_tunnelling_ignores_slow_motion_and_motion_that_misses():
-    cfg, rays = _ball_tunnelling_cfg(), SlabRays()
-    assert tunnelling(_ball_at(0.25), _ball_at(0.255), None, cfg, rays) == []
-    assert tunnelling(_ball_at(0.10), _ball_at(0.25), None, cfg, rays) == []
+    cfg = _ball_tunnelling_cfg()
+    for a, b in ((0.25, 0.255), (0.10, 0.25)):
+        cur = _ball_at(b)
+        assert tunnelling(_ball_at(a), cur, None, cfg, _rays_ending_at(cur)) == []
 
 
 def test_tunnelling_prefilter_skips_rays_when_nothing_moved_far():
     class Exploding:
-        def first_hit(self, *args):
-            raise AssertionError("a ray was cast although no body moved far")
+        def end_of_step_poses(self, frame):
+            raise AssertionError("geometry was queried although nothing moved far")
+
+        def crosses(self, *args):
+            raise AssertionError("a ray was cast although nothing moved far")
 
     assert tunnelling(_ball_at(0.25), _ball_at(0.252), None, _ball_tunnelling_cfg(),
                       Exploding()) == []
