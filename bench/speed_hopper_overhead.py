@@ -8,7 +8,10 @@ Three loops with the same learner, replay memory, hyperparameters and seed, alte
 - storage: `Run` with the guard off (blocks, weight snapshots, a fsynced checkpoint with its
   digest every block),
 - guard+storage: `Run` as shipped (guard on, the default for MuJoCo).
-Overhead = 1 - fps(guard+storage) / fps(bare); target <= 15%.
+Overhead = 1 - fps(guard+storage) / fps(bare); target <= 15%. The replay capacity is 5,000 so
+that within the measured frames the memory is full and every storage path runs (block writes,
+W_j snapshots at eviction, checkpoints); digest cost does not grow with capacity (cached
+block hashes), so a larger memory costs the same per frame.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from service.state import Generators
 
 def config(guard: bool) -> RunConfig:
     return RunConfig(env_id="Hopper-v5", seed=1, hidden_sizes=(256, 256), batch_size=64,
-                     replay_capacity=100_000, block_size=1_000, learning_starts=1_000,
+                     replay_capacity=5_000, block_size=1_000, learning_starts=1_000,
                      train_every=4, target_update_every=1_000, action_bins=5, guard=guard)
 
 
@@ -79,7 +82,7 @@ def with_run(frames: int, guard: bool) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=6_000)
+    ap.add_argument("--frames", type=int, default=8_000)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()

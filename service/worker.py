@@ -51,6 +51,7 @@ class Worker:
         self.interval_returns: list[float] = []
         self.samples: list[dict[str, Any]] = []
         self.fps = 0.0
+        self.collected = 0
         self.resumed_from = 0
 
     def open(self) -> None:
@@ -125,7 +126,7 @@ class Worker:
         """The loop; returns the final state: stopped, finished or interrupted."""
         run, opts = self.run, self.opts
         last_status = t_fps = time.monotonic()
-        frames_fps = run.frame
+        self.collected = 0
         while True:
             try:
                 while not self.stop_reason and self.conn.poll(0 if not self.paused else 0.2):
@@ -142,8 +143,9 @@ class Worker:
                 self.step_some(32)
             now = time.monotonic()
             if now - last_status >= opts.status_interval_s:
-                self.fps = 0.0 if self.paused else (run.frame - frames_fps) / (now - t_fps)
-                t_fps, frames_fps, last_status = now, run.frame, now
+                # frames collected, not frame difference: a rollback moves the frame back
+                self.fps = 0.0 if self.paused else self.collected / (now - t_fps)
+                t_fps, self.collected, last_status = now, 0, now
                 self.send_status()
 
     def step_some(self, n: int) -> None:
@@ -152,6 +154,7 @@ class Worker:
         for _ in range(n if total is None else min(n, total - run.frame)):
             restores = run.session_restores
             run.step(1)
+            self.collected += 1
             if run.session_restores != restores:
                 self.after_restore()
             elif run.episode.needs_reset and run.last_return is not None:

@@ -51,6 +51,7 @@ class Registry:
         self._conn.execute("PRAGMA journal_mode=WAL")
         self._conn.executescript(SCHEMA)
         self._lock = threading.Lock()
+        self.version = 0  # bumped by every write: readers cache what they built from it
 
     def close(self) -> None:
         with self._lock:
@@ -58,6 +59,8 @@ class Registry:
 
     def _q(self, sql: str, args: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
         with self._lock:
+            if not sql.startswith("SELECT"):
+                self.version += 1
             return self._conn.execute(sql, args).fetchall()
 
     def add(self, run_id: str, total_frames: int | None, memory_bytes: int) -> None:
@@ -93,6 +96,7 @@ class Registry:
     def add_samples(self, run_id: str, samples: list[dict[str, Any]]) -> None:
         rows = [(run_id, *(s[k] for k in SAMPLE_FIELDS), s["t"]) for s in samples]
         with self._lock:
+            self.version += 1
             self._conn.executemany("INSERT INTO samples VALUES (?,?,?,?,?,?,?,?)", rows)
 
     def truncate_samples(self, run_id: str, after_frame: int) -> None:

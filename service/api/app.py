@@ -14,6 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from service.api import errors, routes_ops, routes_records, routes_runs
 from service.api.body_limit import BodyLimit
+from service.api.run_view import RunViews
 from service.api.store_view import StoreView
 from service.daemon import Daemon, default_config
 from service.settings import Settings
@@ -33,6 +34,7 @@ def create_app(settings: Settings, start_daemon: bool = True) -> FastAPI:
         daemon = Daemon(settings)
         app.state.daemon = daemon
         app.state.store = StoreView(Path(settings.data_dir))
+        app.state.views = RunViews(daemon, app.state.store)
         daemon.start()
         if settings.default_run_env and not daemon.registry.all():
             run_id = daemon.create(default_config(settings.default_run_env),

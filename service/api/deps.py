@@ -9,6 +9,7 @@ from typing import Annotated
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from service.api.run_view import RunViews
 from service.api.store_view import StoreView
 from service.daemon import Daemon
 from service.settings import Settings
@@ -27,6 +28,11 @@ def get_daemon(request: Request) -> Daemon:
     return daemon
 
 
+def get_views(request: Request) -> RunViews:
+    views: RunViews = request.app.state.views
+    return views
+
+
 def get_store(request: Request) -> StoreView:
     store: StoreView = request.app.state.store
     return store
@@ -35,6 +41,7 @@ def get_store(request: Request) -> StoreView:
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 DaemonDep = Annotated[Daemon, Depends(get_daemon)]
 StoreDep = Annotated[StoreView, Depends(get_store)]
+ViewsDep = Annotated[RunViews, Depends(get_views)]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
 
 

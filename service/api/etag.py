@@ -16,9 +16,16 @@ def json_response(model: BaseModel, status: int = 200) -> Response:
     return Response(model.model_dump_json(), status_code=status, media_type="application/json")
 
 
+def etag_of(body: bytes) -> str:
+    return '"' + hashlib.blake2b(body, digest_size=16).hexdigest() + '"'
+
+
 def tagged(request: Request, model: BaseModel) -> Response:
     body = model.model_dump_json().encode()
-    tag = '"' + hashlib.blake2b(body, digest_size=16).hexdigest() + '"'
+    return tagged_body(request, body, etag_of(body))
+
+
+def tagged_body(request: Request, body: bytes, tag: str) -> Response:
     given = request.headers.get("if-none-match", "")
     if tag in {t.strip().removeprefix("W/") for t in given.split(",")} or given.strip() == "*":
         return Response(status_code=304, headers={"ETag": tag})

@@ -9,10 +9,9 @@ from typing import Any
 from fastapi import APIRouter, Path, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from service.api.deps import DaemonDep, Read, StoreDep, Write
+from service.api.deps import DaemonDep, Read, ViewsDep, Write
 from service.api.errors import ERROR_RESPONSES
-from service.api.etag import NOT_MODIFIED, json_response, tagged
-from service.api.run_view import run_by_id, run_out
+from service.api.etag import NOT_MODIFIED, json_response, tagged, tagged_body
 from service.api.schemas import CreateRun, RestoreOut, RestoreRequest, RunList, RunOut
 
 COMMAND_TIMEOUT_S = 120.0
@@ -27,24 +26,22 @@ async def _await(result: Future[Any] | Any) -> Any:
 
 
 @router.get("", response_model=RunList, dependencies=[Read], responses=NOT_MODIFIED)
-async def list_runs(request: Request, daemon: DaemonDep, store: StoreDep) -> Response:
-    counts = store.restore_counts()
-    runs = [run_out(daemon, store, rec, counts) for rec in daemon.registry.all()
-            if store.run_row(rec.id) is not None]
+async def list_runs(request: Request, daemon: DaemonDep, views: ViewsDep) -> Response:
+    runs = [views.get(rec.id) for rec in daemon.registry.all()
+            if views.store.run_row(rec.id) is not None]
     return tagged(request, RunList(runs=runs))
 
 
 @router.post("", response_model=RunOut, status_code=201, dependencies=[Write])
-async def create_run(body: CreateRun, daemon: DaemonDep, store: StoreDep) -> Response:
+async def create_run(body: CreateRun, daemon: DaemonDep, views: ViewsDep) -> Response:
     # building the env, networks and first checkpoint takes a while: off the event loop
     run_id = await run_in_threadpool(daemon.create, body.config(), body.total_frames)
-    return json_response(run_by_id(daemon, store, run_id), status=201)
+    return json_response(views.get(run_id), status=201)
 
 
 @router.get("/{run_id}", response_model=RunOut, dependencies=[Read], responses=NOT_MODIFIED)
-async def get_run(request: Request, daemon: DaemonDep, store: StoreDep,
-                  run_id: str = RunId) -> Response:
-    return tagged(request, run_by_id(daemon, store, run_id))
+async def get_run(request: Request, views: ViewsDep, run_id: str = RunId) -> Response:
+    return tagged_body(request, *views.body(run_id))
 
 
 @router.delete("/{run_id}", status_code=204, dependencies=[Write])
@@ -54,22 +51,22 @@ async def delete_run(daemon: DaemonDep, run_id: str = RunId) -> Response:
 
 
 @router.post("/{run_id}/pause", response_model=RunOut, dependencies=[Write])
-async def pause_run(daemon: DaemonDep, store: StoreDep, run_id: str = RunId) -> Response:
+async def pause_run(daemon: DaemonDep, views: ViewsDep, run_id: str = RunId) -> Response:
     await _await(daemon.pause(run_id))
-    return json_response(run_by_id(daemon, store, run_id))
+    return json_response(views.get(run_id))
 
 
 @router.post("/{run_id}/resume", response_model=RunOut, dependencies=[Write])
-async def resume_run(daemon: DaemonDep, store: StoreDep, run_id: str = RunId) -> Response:
+async def resume_run(daemon: DaemonDep, views: ViewsDep, run_id: str = RunId) -> Response:
     await _await(daemon.resume(run_id))
-    return json_response(run_by_id(daemon, store, run_id))
+    return json_response(views.get(run_id))
 
 
 @router.post("/{run_id}/stop", response_model=RunOut, dependencies=[Write])
-async def stop_run(daemon: DaemonDep, store: StoreDep, run_id: str = RunId) -> Response:
+async def stop_run(daemon: DaemonDep, views: ViewsDep, run_id: str = RunId) -> Response:
     """Checkpoints the run and ends its worker; answers once it has stopped."""
     await _await(daemon.stop(run_id))
-    return json_response(run_by_id(daemon, store, run_id))
+    return json_response(views.get(run_id))
 
 
 @router.post("/{run_id}/restore", response_model=RestoreOut, dependencies=[Write])

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from service.api.etag import etag_of
 from service.api.schemas import CheckpointSummary, ReplayWindow, RunOut
 from service.api.store_view import StoreView
 from service.config import RunConfig
@@ -11,8 +12,7 @@ from service.worker_errors import RunNotFound
 from service.worker_state import RunRecord
 
 
-def run_out(daemon: Daemon, store: StoreView, rec: RunRecord,
-            restore_counts: dict[str, int] | None = None) -> RunOut:
+def run_out(daemon: Daemon, store: StoreView, rec: RunRecord) -> RunOut:
     row = store.run_row(rec.id)
     if row is None:
         raise RunNotFound(rec.id)
@@ -22,8 +22,7 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord,
     count, oldest, newest, digest = store.checkpoint_summary(rec.id)
     by_detector = {d: n for (_, d), n in store.violation_counts(rec.id).items()}
     window = st.get("replay_window")
-    restores = (restore_counts if restore_counts is not None
-                else store.restore_counts()).get(rec.id, 0)
+    restores = store.restore_count(rec.id)
     return RunOut(
         id=rec.id, env_id=env_id, state=rec.state, error=rec.error,
         created=rec.created, total_frames=rec.total_frames,
@@ -44,5 +43,31 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord,
         config=RunConfig.model_validate_json(config_json))
 
 
-def run_by_id(daemon: Daemon, store: StoreView, run_id: str) -> RunOut:
-    return run_out(daemon, store, daemon.record(run_id))
+class RunViews:
+    """Run views cached until the daemon's registry or the Run store changes: pollers of an
+    unchanged run then cost two integer reads, not a dozen queries."""
+
+    def __init__(self, daemon: Daemon, store: StoreView) -> None:
+        self.daemon, self.store = daemon, store
+        self._cache: dict[str, tuple[tuple[int, int | None], RunOut, bytes, str]] = {}
+
+    def get(self, run_id: str) -> RunOut:
+        return self._entry(run_id)[1]
+
+    def body(self, run_id: str) -> tuple[bytes, str]:
+        """The run's JSON and its ETag."""
+        _, _, body, tag = self._entry(run_id)
+        return body, tag
+
+    def _entry(self, run_id: str) -> tuple[tuple[int, int | None], RunOut, bytes, str]:
+        key = (self.daemon.registry.version, self.store.version())
+        hit = self._cache.get(run_id)
+        if hit is not None and hit[0] == key:
+            return hit
+        out = run_out(self.daemon, self.store, self.daemon.record(run_id))
+        body = out.model_dump_json().encode()
+        if len(self._cache) > 10_000:
+            self._cache.clear()
+        entry = (key, out, body, etag_of(body))
+        self._cache[run_id] = entry
+        return entry

@@ -37,6 +37,11 @@ class StoreView:
         conn = self._conn()
         return [] if conn is None else conn.execute(sql, args).fetchall()
 
+    def version(self) -> int | None:
+        """Changes whenever another connection (a worker) commits to the store."""
+        conn = self._conn()
+        return None if conn is None else int(conn.execute("PRAGMA data_version").fetchone()[0])
+
     def run_row(self, run_id: str) -> tuple[str, str, int] | None:
         """(env_id, config JSON, durable frame)."""
         rows = self._q("SELECT env_id, config, frame FROM runs WHERE id=?", (run_id,))
@@ -89,6 +94,10 @@ class StoreView:
     def restore_counts(self) -> dict[str, int]:
         return {r[0]: r[1] for r in self._q("SELECT run_id, COUNT(*) FROM restores "
                                              "GROUP BY run_id")}
+
+    def restore_count(self, run_id: str) -> int:
+        rows = self._q("SELECT COUNT(*) FROM restores WHERE run_id=?", (run_id,))
+        return int(rows[0][0]) if rows else 0
 
     def restores(self, run_id: str) -> list[RestoreReport]:
         conn = self._conn()

@@ -51,7 +51,7 @@ function select(id) {
     picked: null });
   $("evidence").textContent = "click a violation for its evidence";
   renderList();
-  pollRun();
+  pollRun().catch((e) => { $("conn").textContent = "error: " + e.message; });
 }
 
 function renderRun() {
@@ -113,27 +113,40 @@ function renderTables() {
     `<td>${(r.seconds * 1000).toFixed(1)}</td></tr>`).join("");
 }
 
-async function pollRun() {
+let inflight = null;
+
+function pollRun() {
+  // one poll at a time: two would both append the same increments
+  if (!inflight) inflight = pollRunOnce().finally(() => { inflight = null; });
+  return inflight;
+}
+
+async function pollRunOnce() {
   const id = state.selected;
   if (!id) return;
-  const run = await api(`/runs/${encodeURIComponent(id)}`);
+  const enc = encodeURIComponent(id);
+  const run = await api(`/runs/${enc}`);
   if (id !== state.selected) return;
   state.run = run;
   if (run.restores !== state.restoreCount) {  // a restore rewrote history: fetch it all again
-    state.restoreCount = run.restores;
-    state.points = []; state.since = -1;
-    state.restores = (await api(`/runs/${id}/restores`)).restores;
+    const restores = (await api(`/runs/${enc}/restores`)).restores;
+    if (id !== state.selected) return;
+    Object.assign(state, { restoreCount: run.restores, restores, points: [], since: -1 });
   }
-  const m = await api(`/runs/${id}/metrics?since=${state.since}&limit=5000`);
+  const m = await api(`/runs/${enc}/metrics?since=${state.since}&limit=5000`);
+  if (id !== state.selected) return;
   state.points = state.points.concat(m.points);
   state.since = m.next_since;
-  const v = await api(`/runs/${id}/violations?since_id=${state.sinceId}`);
+  const v = await api(`/runs/${enc}/violations?since_id=${state.sinceId}`);
+  if (id !== state.selected) return;
   state.violations = state.violations.concat(v.violations);
   state.sinceId = v.next_since_id;
   const key = `${run.checkpoints.count}:${run.checkpoints.newest_frame}`;
   if (key !== state.checkpointKey) {
+    const cps = (await api(`/runs/${enc}/checkpoints`)).checkpoints;
+    if (id !== state.selected) return;
     state.checkpointKey = key;
-    state.checkpoints = (await api(`/runs/${id}/checkpoints`)).checkpoints;
+    state.checkpoints = cps;
   }
   renderRun();
   renderTables();

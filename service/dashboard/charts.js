@@ -24,7 +24,7 @@ const Charts = (() => {
   function axes(ctx, c, x0, x1, lo, hi) {
     ctx.strokeStyle = "#ccd"; ctx.fillStyle = "#667";
     ctx.strokeRect(PAD.l, PAD.t, plotWidth(c), c.height - PAD.t - PAD.b);
-    ctx.fillText(fmt(hi), 2, PAD.t + 9); ctx.fillText(fmt(lo), 2, c.height - PAD.b);
+    if (lo != null) { ctx.fillText(fmt(hi), 2, PAD.t + 9); ctx.fillText(fmt(lo), 2, c.height - PAD.b); }
     ctx.fillText(String(x0), PAD.l, c.height - 4);
     const s = String(x1); ctx.fillText(s, c.width - PAD.r - ctx.measureText(s).width, c.height - 4);
   }
@@ -73,7 +73,7 @@ const Charts = (() => {
 
   function storage(canvas, run, checkpoints, x0, x1) {
     const ctx = frame(canvas);
-    axes(ctx, canvas, x0, x1, 0, 0);
+    axes(ctx, canvas, x0, x1, null, null);
     const w = run.replay_window;
     if (w) {
       const a = xOf(canvas, w.oldest_frame, x0, x1), b = xOf(canvas, w.newest_frame, x0, x1);

@@ -59,7 +59,7 @@ def _rows_of(arrays: Arrays, reason: str) -> list[tuple[int, int, str, bytes]]:
 def _reseed(run: Run, plan: RestorePlan) -> int:
     count = run.storage.conn.execute("SELECT COUNT(*) FROM restores WHERE run_id=?",
                                      (run.id,)).fetchone()[0]
-    key = f"{run.config.seed}:{run.id}:{count}:{plan.frame_after}".encode()
+    key = f"{run.config.seed}:{count}:{plan.frame_after}".encode()
     return int.from_bytes(hashlib.sha256(key).digest()[:8], "little") >> 1
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from service.errors import InvalidFrame
+from service.errors import InvalidFrame, InvalidValue
 from service.storage import Drop
 
 
@@ -96,7 +96,7 @@ def plan_restore(s: StoredState, frame: int, mode: str) -> RestorePlan:
         return _plan_exact(s, frame)
     if mode == "paper":
         return _plan_paper(s, frame)
-    raise InvalidFrame(frame, f"unknown restore mode {mode!r}; use 'exact' or 'paper'")
+    raise InvalidValue("mode", mode, "must be 'exact' or 'paper'")
 
 
 def _plan_exact(s: StoredState, frame: int) -> RestorePlan:

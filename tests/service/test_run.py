@@ -7,7 +7,7 @@ import pytest
 from service_support import small_config
 
 from service import Run
-from service.errors import Conflict, InvalidFrame, NotFound
+from service.errors import Conflict, InvalidFrame, InvalidValue, NotFound
 
 
 def test_checkpoint_every_block_captures_state_when_step_returns(
@@ -77,3 +77,42 @@ def test_episode_metrics_and_restore_records_are_stored(make_run: Callable[..., 
     assert len(rows) == 1 and rows[0].target_frame == 250 and rows[0].reason == "manual"
     n = run.storage.conn.execute("SELECT COUNT(*), MAX(frame) FROM metrics").fetchone()
     assert n[0] > 5 and n[1] <= 200  # episode returns after the restored frame are gone
+
+
+def test_after_a_restore_exploration_is_reseeded_and_deterministic(tmp_path: Path) -> None:
+    def continuation(name: str) -> tuple[list[float], list[float]]:
+        with Run.create(small_config(), tmp_path / name) as run:
+            run.step(300)
+            original = run.replay.export(200, 300)["obs"][:, 0].tolist()
+            run.restore(200)
+            run.step(100)
+            again = run.replay.export(200, 300)["obs"][:, 0].tolist()
+            return original, again
+
+    original, again = continuation("a")
+    assert again != original  # a fresh episode from a recorded seed, not the same glitch
+    assert continuation("b") == (original, again)  # and reproducible
+
+
+def test_bad_restore_mode_names_the_field(make_run: Callable[..., Run]) -> None:
+    run = make_run()
+    run.step(100)
+    with pytest.raises(InvalidValue, match="mode='fuzzy'"):
+        run.restore(50, mode="fuzzy")
+
+
+def test_continue_episode_puts_physics_back(make_run: Callable[..., Run]) -> None:
+    from service.envs import physics_state
+
+    run = make_run(env_id="Hopper-v5", restore_new_episode=False, epsilon_decay_frames=50)
+    run.step(100)
+    while run.episode.needs_reset:  # find a checkpoint taken in the middle of an episode
+        run.step(100)
+    c, state, obs = run.frame, physics_state(run.env).copy(), run.obs.copy()
+    length = run.episode.length
+    run.step(150)
+    run.restore(c)
+    assert (physics_state(run.env) == state).all()
+    assert (run.obs == obs).all() and run.episode.length == length
+    run.step(50)
+    assert run.frame == c + 50
