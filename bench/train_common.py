@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,11 +40,12 @@ class Curve:
     seconds: float = 0.0
     restores: int = 0
     violations: int = 0
+    by_detector: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"seed": self.seed, "solved_at": self.solved_at, "points": self.points,
                 "seconds": self.seconds, "restores": self.restores,
-                "violations": self.violations}
+                "violations": self.violations, "by_detector": self.by_detector}
 
 
 def train_until(config: RunConfig, max_frames: int, eval_every: int, eval_episodes: int,
@@ -63,6 +65,8 @@ def train_until(config: RunConfig, max_frames: int, eval_every: int, eval_episod
                 if stop_when_solved:
                     break
         curve.restores = len(run.restores())
-        curve.violations = len(run.violations())
+        found = run.violations()
+        curve.violations = len(found)
+        curve.by_detector = dict(Counter(v.violation.detector for v in found))
     curve.seconds = time.perf_counter() - t0
     return curve

@@ -24,9 +24,11 @@ from service.learner import ActionCodec, Learner
 from service.records import Transition
 from service.replay import ReplayMemory
 from service.restore.apply import RestoreReport, apply_plan, quarantine_blob
-from service.restore.plan import CheckpointInfo, StoredState, plan_restore
+from service.restore.inputs import stored_state
+from service.restore.plan import plan_restore
 from service.state import Counters, Generators, digest
 from service.storage import Commit, Drop, Storage
+from service.storage.retention import enforce_retention
 from service.views import StoredViolation, read_restores, read_violations
 
 
@@ -241,7 +243,7 @@ class Run:
         self.storage.commit(Commit(self.frame, self.pending_reseed, self._metrics,
                                    self._violations, self._quarantine))
         self._metrics, self._violations, self._quarantine = [], [], []
-        self.storage.enforce_retention(self.config.retention_bytes)
+        enforce_retention(self.storage, self.config.retention_bytes)
 
     def put_checkpoint(self, reason: str) -> None:
         """Write the checkpoint file of the state now; its row is committed by the caller."""
@@ -282,31 +284,11 @@ class Run:
     def oldest_restorable_frame(self) -> int:
         return self.storage.oldest_restorable_frame()
 
-    def stored_state(self, frame: int) -> StoredState:
-        target_seq = self.replay.first_seq_at_or_after(frame)
-        if target_seq is None:
-            target_seq = self._seq_from_blocks(frame)
-        return StoredState(
-            now=self.frame, start=self.replay.start, added=self.replay.added,
-            capacity=self.replay.capacity, block_size=self.config.block_size,
-            checkpoints=tuple(CheckpointInfo(c.frame, c.added, c.size)
-                              for c in self.checkpoints()),
-            blocks=frozenset(self.storage.blocks), weights=frozenset(self.storage.weights),
-            target_seq=target_seq)
-
-    def _seq_from_blocks(self, frame: int) -> int:
-        for j in sorted(self.storage.blocks):
-            row = self.storage.blocks[j]
-            if frame < row.frame_hi:
-                frames = self.storage.read_block(j)["frame"]
-                return row.seq_lo + int(np.searchsorted(frames, frame))
-        return self.replay.start
-
     def restore(self, frame: int, mode: str | None = None, reason: str = "manual",
                 pending: tuple[Transition, ...] = ()) -> RestoreReport:
         """Bring the learning state back to before `frame` (see the restore specification)."""
         t0 = time.perf_counter()
-        plan = plan_restore(self.stored_state(frame), frame, mode or self.config.restore_mode)
+        plan = plan_restore(stored_state(self, frame), frame, mode or self.config.restore_mode)
         report = apply_plan(self, plan, reason, pending, t0)
         self.session_restores += 1
         return report

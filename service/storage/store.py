@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
 from service.errors import Conflict, NotFound
@@ -278,33 +277,6 @@ class Storage:
         for i in sorted(d.weights):
             q("DELETE FROM weights WHERE run_id=? AND idx=?", (run, i))
 
-    def enforce_retention(self, budget: int) -> None:
-        """Drop the oldest checkpoints (never the newest) and the blocks and weight snapshots
-        only they needed, until the stored bytes fit the budget."""
-        doomed: list[int] = []
-        frames = sorted(self.checkpoints)
-        total = self.total_bytes()
-        while total > budget and len(frames) - len(doomed) > 1:
-            doomed.append(frames[len(doomed)])
-            total -= self.checkpoints[doomed[-1]].file.bytes
-        if not doomed:
-            return
-        needed_lo = min(self.checkpoints[f].start for f in frames[len(doomed):])
-        blocks = [b for b in self.blocks.values() if b.seq_hi <= needed_lo]
-        weights = [w for w in self.weights.values()
-                   if any(w.idx == b.idx for b in blocks)]
-        q, run = self.conn.execute, self.run_id
-        q("BEGIN IMMEDIATE")
-        q("DELETE FROM checkpoints WHERE run_id=? AND frame<=?", (run, doomed[-1]))
-        q("DELETE FROM blocks WHERE run_id=? AND seq_hi<=?", (run, needed_lo))
-        for w in weights:
-            q("DELETE FROM weights WHERE run_id=? AND idx=?", (run, w.idx))
-        q("COMMIT")
-        paths = [self.root / self.checkpoints.pop(f).file.path for f in doomed]
-        paths += [self.root / self.blocks.pop(b.idx).file.path for b in blocks]
-        paths += [self.root / self.weights.pop(w.idx).file.path for w in weights]
-        files.unlink_quietly(paths)
-
 
 def _f(f: FileRow) -> tuple[str, str, int]:
     return f.path, f.sha256, f.bytes
@@ -322,7 +294,3 @@ def _lock(root: Path) -> int:
         os.close(fd)
         raise Conflict(f"run directory {root} is open in another process") from None
     return fd
-
-
-def arrays_to_tensors(prefix: str, arrays: codec.Arrays) -> dict[str, torch.Tensor]:
-    return {f"{prefix}{k}": torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}

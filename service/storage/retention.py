@@ -1,0 +1,42 @@
+"""The retention budget: how much Storage may keep, and what goes first."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from service.storage import files
+
+if TYPE_CHECKING:
+    from service.storage.store import Storage
+
+
+def enforce_retention(st: Storage, budget: int) -> None:
+    """Drop the oldest checkpoints (never the newest) and the blocks and weight snapshots
+    only they needed, until the stored bytes fit the budget."""
+    doomed: list[int] = []
+    frames = sorted(st.checkpoints)
+    total = st.total_bytes()
+    while total > budget and len(frames) - len(doomed) > 1:
+        doomed.append(frames[len(doomed)])
+        total -= st.checkpoints[doomed[-1]].file.bytes
+    if not doomed:
+        return
+    needed_lo = min(st.checkpoints[f].start for f in frames[len(doomed):])
+    blocks = [b for b in st.blocks.values() if b.seq_hi <= needed_lo]
+    gone = {b.idx for b in blocks}
+    weights = [w for w in st.weights.values() if w.idx in gone]
+    q, run = st.conn.execute, st.run_id
+    q("BEGIN IMMEDIATE")
+    try:
+        q("DELETE FROM checkpoints WHERE run_id=? AND frame<=?", (run, doomed[-1]))
+        q("DELETE FROM blocks WHERE run_id=? AND seq_hi<=?", (run, needed_lo))
+        for w in weights:
+            q("DELETE FROM weights WHERE run_id=? AND idx=?", (run, w.idx))
+        q("COMMIT")
+    except BaseException:
+        q("ROLLBACK")
+        raise
+    paths = [st.root / st.checkpoints.pop(f).file.path for f in doomed]
+    paths += [st.root / st.blocks.pop(b.idx).file.path for b in blocks]
+    paths += [st.root / st.weights.pop(w.idx).file.path for w in weights]
+    files.unlink_quietly(paths)
