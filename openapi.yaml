@@ -1163,6 +1163,10 @@ components:
         fps:
           type: number
           title: Fps
+        t:
+          type: number
+          title: T
+          description: when the worker took the sample (Unix time, s)
       type: object
       required:
       - frame
@@ -1171,6 +1175,7 @@ components:
       - loss
       - epsilon
       - fps
+      - t
       title: MetricPoint
     MetricSeries:
       properties:

@@ -25,7 +25,7 @@ CREATE TABLE IF NOT EXISTS samples (
     episode_return REAL, loss REAL, epsilon REAL NOT NULL, fps REAL NOT NULL, t REAL NOT NULL);
 CREATE INDEX IF NOT EXISTS samples_run ON samples (run_id, frame);
 """
-SAMPLE_FIELDS = ("frame", "episode", "episode_return", "loss", "epsilon", "fps")
+SAMPLE_FIELDS = ("frame", "episode", "episode_return", "loss", "epsilon", "fps", "t")
 ACTIVE = ("pending", "running", "paused")
 
 
@@ -49,6 +49,10 @@ class Registry:
         self._conn = sqlite3.connect(data_dir / DB_NAME, isolation_level=None,
                                      check_same_thread=False, timeout=30.0)
         self._conn.execute("PRAGMA journal_mode=WAL")
+        # No fsync per status write (the lock would be held through it and stall API reads);
+        # WAL keeps the file consistent, an OS crash may lose the last reports. What must
+        # survive (checkpoints) lives in the Run store, which syncs every commit.
+        self._conn.execute("PRAGMA synchronous=NORMAL")
         self._conn.executescript(SCHEMA)
         self._lock = threading.Lock()
         self.version = 0  # bumped by every write: readers cache what they built from it
@@ -94,7 +98,7 @@ class Registry:
         self._q("UPDATE daemon_runs SET deleted=1, updated=? WHERE id=?", (time.time(), run_id))
 
     def add_samples(self, run_id: str, samples: list[dict[str, Any]]) -> None:
-        rows = [(run_id, *(s[k] for k in SAMPLE_FIELDS), s["t"]) for s in samples]
+        rows = [(run_id, *(s[k] for k in SAMPLE_FIELDS)) for s in samples]
         with self._lock:
             self.version += 1
             self._conn.executemany("INSERT INTO samples VALUES (?,?,?,?,?,?,?,?)", rows)

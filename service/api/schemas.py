@@ -89,6 +89,7 @@ class MetricPoint(BaseModel):
     loss: float | None
     epsilon: float
     fps: float
+    t: float = Field(description="when the worker took the sample (Unix time, s)")
 
 
 class MetricSeries(BaseModel):
