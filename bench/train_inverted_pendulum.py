@@ -34,15 +34,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1")
     ap.add_argument("--frames", type=int, default=150_000)
+    ap.add_argument("--on-violation", default="rollback",
+                    choices=["rollback", "quarantine", "alert"])
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
+    hp = {**HP, "on_violation": args.on_violation}
     torch.set_num_threads(1)
     curves = []
     for seed in (int(s) for s in args.seeds.split(",")):
-        cfg = RunConfig(env_id="InvertedPendulum-v5", seed=seed, **HP)
+        cfg = RunConfig(env_id="InvertedPendulum-v5", seed=seed, **hp)
         c = train_until(cfg, args.frames, eval_every=5_000, eval_episodes=10, threshold=950)
         curves.append(c)
-        print(f"seed {seed}: solved at {c.solved_at}, violations {c.violations}, "
+        print(f"seed {seed}: solved at {c.solved_at}, violations {c.by_detector}, "
               f"restores {c.restores} ({c.seconds:.0f} s)", file=sys.stderr)
     print(f"\n{'seed':>4s} {'solved at':>10s} {'best eval':>10s} {'violations':>10s} "
           f"{'restores':>8s}")
@@ -50,7 +53,7 @@ def main() -> None:
         best = max(p[1] for p in c.points)
         print(f"{c.seed:4d} {c.solved_at!s:>10s} {best:10.1f} {c.violations:10d} "
               f"{c.restores:8d}")
-    out = {"env": "InvertedPendulum-v5", "hyperparameters": HP, "threshold": 950,
+    out = {"env": "InvertedPendulum-v5", "hyperparameters": hp, "threshold": 950,
            "max_frames": args.frames, "curves": [c.to_dict() for c in curves],
            "solved": sum(c.solved_at is not None for c in curves)}
     print(json.dumps({k: v for k, v in out.items() if k != "curves"}

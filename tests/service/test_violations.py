@@ -74,3 +74,18 @@ def test_rollback_restores_before_the_violation(make_run: Callable[..., Run], tm
     assert not any(run.replay.export(run.replay.start, run.replay.added)["flagged"])
     # after a rollback the run moves on: reseeded exploration, fresh episode
     assert run.frame > restores[-1].frame_after
+
+
+def test_manual_restore_keeps_discarded_flagged_transitions_apart(
+        make_run: Callable[..., Run], tmp_path: Path) -> None:
+    run = hopper(make_run, tmp_path, "0.02", on_violation="alert")
+    run.step(300)
+    flagged = sorted({v.frame for v in run.violations() if v.frame >= 100})
+    assert flagged
+    report = run.restore(150)  # back to checkpoint 100: frames 100..299 are discarded
+    assert report.quarantined == len(flagged)
+    rows = run.storage.conn.execute(
+        "SELECT frame, reason, restore_id FROM quarantine ORDER BY frame").fetchall()
+    assert [r[0] for r in rows] == flagged
+    assert all(r[1] == "discarded by restore" and r[2] == report.id for r in rows)
+    assert all(v.restore_id == report.id for v in run.violations() if v.frame >= 100)
