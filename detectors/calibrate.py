@@ -23,8 +23,6 @@ from detectors.guard import GuardConfig, PhysicsGuard, env_id_of
 from detectors.penetration import GROUND, SELF, SOLID, pair_sizes
 from detectors.profile import DEFAULT_ENERGY_FLOOR_J, Profile
 
-_HARD = (INSTABILITY, PENETRATION, TUNNELLING)
-
 
 @dataclass
 class _Maxima:
@@ -32,6 +30,7 @@ class _Maxima:
     energy_reset: float = -math.inf
     # per category (ground, solid, self): max of depth / pair size, excluding qpos0 overlap
     penetration: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    sink: float = 0.0  # contact depth / the movable geom's own half-extent
     steps: int = 0
     resets: int = 0
     excluded: int = 0
@@ -57,6 +56,14 @@ def _observe(guard: PhysicsGuard, prev: Any, cur: Any, seen: _Maxima, sizes: Any
             mine = ratio[kind == k]
             if mine.size:
                 seen.penetration[k] = max(seen.penetration[k], float(mine.max()))
+
+
+def _observe_sink(guard: PhysicsGuard, cur: Any, seen: _Maxima) -> None:
+    depth, geoms = cur.active_contacts
+    if depth.size:
+        facts = guard.facts
+        own = np.where(facts.geom_movable[geoms], facts.geom_thickness[geoms], np.inf)
+        seen.sink = max(seen.sink, float((depth[:, None] / own).max()))
 
 
 def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
@@ -89,7 +96,12 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
             seen.flagged[v.detector] = seen.flagged.get(v.detector, 0) + 1
         # A step the geometric detectors flag under the defaults is not clean running (random
         # actions can glitch a scene): it must not widen any threshold.
-        if any(v.detector in _HARD for v in info["violations"]):
+        found = {v.detector for v in info["violations"]}
+        if not found & {INSTABILITY, PENETRATION}:
+            # How deep soft contact lets a centre sink is calibrated on exactly the steps
+            # where the default sink scale flags it, so tunnelling cannot exclude those.
+            _observe_sink(guard, guard.snapshot, seen)
+        if found & {INSTABILITY, PENETRATION, TUNNELLING}:
             seen.excluded += 1
         else:
             _observe(guard, prev, guard.snapshot, seen, sizes)
@@ -106,12 +118,14 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         penetration_solid_scale=max(base.penetration_solid_scale,
                                     margin * seen.penetration[SOLID]),
         penetration_self_scale=max(base.penetration_self_scale, margin * seen.penetration[SELF]),
+        tunnelling_sink_scale=max(base.tunnelling_sink_scale, margin * seen.sink),
         energy_tol_j=float(energy_tol),
         energy_reset_tol_j=float(reset_tol),
         calibration={
             "steps": seen.steps, "episodes": seen.resets, "seed": seed, "margin": margin,
             "energy_margin": energy_margin, "excluded_glitch_steps": seen.excluded,
             "max_energy_residual_j": seen.energy, "max_reset_residual_j": seen.energy_reset,
+            "max_sink_over_half_extent": seen.sink,
             "max_depth_over_pair_size": dict(zip(("ground", "solid", "self"),
                                                  seen.penetration, strict=True)),
             "default_flags_during_calibration": seen.flagged,

@@ -38,6 +38,7 @@ class Profile:
     penetration_self_scale: float = DEFAULT_SELF_SCALE
     energy_tol_j: float | None = None
     energy_reset_tol_j: float | None = None
+    tunnelling_sink_scale: float = 1.0
     huge: float = DEFAULT_HUGE
     velocity_scale: float = 1.0
     calibration: dict[str, Any] = field(default_factory=dict)
@@ -45,7 +46,8 @@ class Profile:
     def __post_init__(self) -> None:
         for name in ("penetration_floor_m", "penetration_ground_scale",
                      "penetration_solid_scale", "penetration_self_scale",
-                     "huge", "velocity_scale", "energy_tol_j", "energy_reset_tol_j"):
+                     "huge", "velocity_scale", "energy_tol_j", "energy_reset_tol_j",
+                     "tunnelling_sink_scale"):
             value = getattr(self, name)
             if value is None and name.startswith("energy"):
                 continue

@@ -11,7 +11,9 @@ that geom's pose at the same instant: two moving limbs are judged by their relat
 Two cheap prefilters decide when anything is cast: a centre can only jump clean over a geom
 if it moved farther than that geom is thick (twice the thinnest solid half-extent among its
 candidates), and it can only end inside a geom if its contact is at least as deep as its own
-half-extent (soft contact letting it sink through). Half-spaces cannot be jumped over.
+half-extent (soft contact letting it sink through). Models whose soft contacts let a centre
+sink into another geom in clean running (Pusher's wrist into the object) get a calibrated
+`tunnelling_sink_scale` > 1 on that half-extent. Half-spaces cannot be jumped over.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ class TunnellingConfig:
     orientations: slice  # and the geom orientations
     min_thickness: float  # no contact shallower than this is deep for any movable geom
     geom_thickness: NDArray[np.float64]
+    sink_depth: NDArray[np.float64]  # per geom: contact depth from which a sink is checked
     movable: NDArray[np.bool_]
     candidates: tuple[NDArray[np.int32], ...]
     geom_names: tuple[str, ...]
@@ -54,10 +57,11 @@ class TunnellingConfig:
                          for c in candidates])
         jump_sq = np.where(active, jump**2, np.inf)
         cut = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody, facts.ngeom)
-        mine = thick[active & np.isfinite(thick)]
+        sink = profile.tunnelling_sink_scale * thick
+        mine = sink[active & np.isfinite(sink)]
         return cls(jump_sq, np.repeat(1.0 / jump_sq, 3), slice(cut[7], cut[8]),
                    slice(cut[8], None), float(mine.min()) if mine.size else np.inf, thick,
-                   active, candidates, facts.geom_names, facts.body_names, facts.geom_body)
+                   sink, active, candidates, facts.geom_names, facts.body_names, facts.geom_body)
 
 
 def geoms_to_check(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> NDArray[np.intp]:
@@ -71,7 +75,7 @@ def geoms_to_check(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> NDAr
         return _NONE
     if cur.max_depth >= cfg.min_thickness:
         depth, geom = cur.active_contacts
-        deep = depth[:, None] >= cfg.geom_thickness[geom]
+        deep = depth[:, None] >= cfg.sink_depth[geom]
         if deep.any():
             check[geom[deep]] = True
     check &= cfg.movable

@@ -151,7 +151,7 @@ def _ball_tunnelling_cfg():
     cut = snapshot_layout(1, 1, 0, 0, 2, 2)
     return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
                             slice(cut[8], None), 0.02, np.array([0.02, 0.005]),
-                            np.array([True, False]),
+                            np.array([0.02, 0.005]), np.array([True, False]),
                             (np.array([1], np.int32), np.array([0], np.int32)),
                             ("ball", "wall"), ("world", "ball"), np.array([1, 0], np.int32))
 
