@@ -15,7 +15,9 @@ KNOWN_ENVS = (
     "HumanoidStandup-v5", "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Swimmer-v5",
     "Reacher-v5", "Pusher-v5",
 )
-OWN_SCENES = ("simguard/ThinWall-v0",)
+# The project's own scenes are glitch-prone under random actions by design (ThinWall-v0 is
+# built to be tunnelled), so clean running cannot calibrate them: they use model defaults.
+OWN_SCENES: tuple[str, ...] = ()
 
 
 def main() -> None:

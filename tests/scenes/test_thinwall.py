@@ -89,7 +89,8 @@ def test_bad_action_is_refused_with_its_value():
         env.step(9)
 
 
-def test_scene_has_a_shipped_profile():
-    profile = shipped_profile(scenes.THINWALL_ID)
-    assert profile is not None and profile.source == "calibrated"
-    assert np.isfinite(profile.energy_tol_j)
+def test_scene_uses_model_derived_thresholds():
+    """Random running of a scene built to be tunnelled is not clean running: no profile."""
+    assert shipped_profile(scenes.THINWALL_ID) is None
+    env = PhysicsGuard(gym.make(scenes.THINWALL_ID))
+    assert env.profile.source == "default"
