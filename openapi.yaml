@@ -56,7 +56,7 @@ paths:
         '401':
           description: missing or wrong bearer token
           content:
-            text/plain:
+            application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
       security:
@@ -560,7 +560,7 @@ paths:
         required: false
         schema:
           type: integer
-          maximum: 4611686018427387904
+          maximum: 9007199254740991
           minimum: -1
           description: only points with a frame above this
           default: -1
@@ -637,7 +637,7 @@ paths:
         required: false
         schema:
           type: integer
-          maximum: 4611686018427387904
+          maximum: 9007199254740991
           minimum: 0
           default: 0
           title: Since Id
@@ -1031,7 +1031,7 @@ components:
         total_frames:
           anyOf:
           - type: integer
-            maximum: 4.611686018427388e+18
+            maximum: 9007199254740991.0
             minimum: 1.0
           - type: 'null'
           title: Total Frames
@@ -1041,6 +1041,15 @@ components:
       - env_id
       title: CreateRun
       description: 'A RunConfig, plus how many frames to train (none: until stopped).'
+      examples:
+      - block_size: 500
+        env_id: CartPole-v1
+        hidden_sizes:
+        - 32
+        learning_starts: 500
+        replay_capacity: 2000
+        seed: 1
+        total_frames: 3000
     DetectorList:
       properties:
         detectors:
@@ -1304,7 +1313,7 @@ components:
       properties:
         frame:
           type: integer
-          maximum: 4.611686018427388e+18
+          maximum: 9007199254740991.0
           minimum: 0.0
           title: Frame
           description: the first frame to throw away
@@ -1322,6 +1331,8 @@ components:
       required:
       - frame
       title: RestoreRequest
+      examples:
+      - frame: 0
     RunConfig:
       properties:
         env_id:

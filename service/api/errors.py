@@ -12,6 +12,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException
+from starlette.routing import compile_path
 
 from service.api.schemas import ErrorBody
 from service.errors import SimguardError
@@ -86,5 +87,18 @@ def install(app: FastAPI) -> None:
         return _validation(list(exc.errors()))
 
     @app.exception_handler(HTTPException)
-    async def _http(_: Request, exc: HTTPException) -> JSONResponse:
-        return respond(exc.status_code, "HTTPError", str(exc.detail), headers=exc.headers)
+    async def _http(request: Request, exc: HTTPException) -> JSONResponse:
+        if exc.status_code == 400:  # a body FastAPI could not even decode: invalid input
+            return respond(422, "InvalidValue", f"body: {exc.detail}", "body")
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:  # every method of the path, not only the first route's
+            headers["Allow"] = ", ".join(_allowed(request))
+        return respond(exc.status_code, "HTTPError", str(exc.detail), headers=headers or None)
+
+
+def _allowed(request: Request) -> list[str]:
+    """The methods the schema documents for the request's path."""
+    for template, ops in request.app.openapi()["paths"].items():
+        if compile_path(template)[0].match(request.url.path):
+            return sorted(m.upper() for m in ops)
+    return []

@@ -42,7 +42,9 @@ async def readyz(daemon: DaemonDep) -> Response:
 
 @router.get("/metrics", response_class=PlainTextResponse, tags=["ops"], dependencies=[Read],
             responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}},
-                       401: ERROR_RESPONSES[401]})
+                       401: {"description": "missing or wrong bearer token", "content": {
+                           "application/json": {
+                               "schema": {"$ref": "#/components/schemas/ErrorBody"}}}}})
 async def prometheus(daemon: DaemonDep, store: StoreDep) -> PlainTextResponse:
     """Prometheus text format, per run and per detector."""
     records = daemon.registry.all()

@@ -2,19 +2,29 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, Strict
 
 from service.config import RunConfig
 
 State = Literal["pending", "running", "paused", "stopped", "failed", "finished"]
-MAX_INT = 2**62  # SQLite stores 64-bit integers; larger values are never a frame
+# The largest integer a JSON number holds exactly (JavaScript's MAX_SAFE_INTEGER): no frame
+# gets near it, and clients that parse JSON numbers as doubles see it as written.
+MAX_INT = 2**53 - 1
 
 
 class CreateRun(RunConfig):
     """A RunConfig, plus how many frames to train (none: until stopped)."""
 
+    # strict: JSON's 0 is no boolean, "3" no number; the schema says so and so does the API
+    model_config = ConfigDict(strict=True, json_schema_extra={"examples": [{
+        "env_id": "CartPole-v1", "seed": 1, "hidden_sizes": [32], "replay_capacity": 2000,
+        "block_size": 500, "learning_starts": 500, "total_frames": 3000}]})
+
+    # a JSON array is a tuple here (strict mode alone would want a Python tuple)
+    hidden_sizes: tuple[Annotated[int, Strict()], ...] = Field(
+        default=RunConfig.model_fields["hidden_sizes"].default, strict=False)
     total_frames: int | None = Field(default=None, ge=1, le=MAX_INT)
 
     def config(self) -> RunConfig:
@@ -22,7 +32,7 @@ class CreateRun(RunConfig):
 
 
 class RestoreRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"frame": 0}]})
     frame: int = Field(ge=0, le=MAX_INT, description="the first frame to throw away")
     mode: Literal["exact", "paper"] | None = Field(
         default=None, description="default: the run's restore_mode")
