@@ -86,9 +86,10 @@ class ReplayMemory:
         return bisect.bisect_left(range(self.start, self.added), frame,
                                   key=lambda s: fr[s % cap]) + self.start
 
-    def add(self, t: Transition) -> int:
-        """Insert t, evicting the oldest transition when full; returns t's seq."""
-        if not t.is_finite():
+    def add(self, t: Transition, finite: bool | None = None) -> int:
+        """Insert t, evicting the oldest transition when full; returns t's seq. `finite`: the
+        caller's result of t.is_finite(), to avoid checking twice."""
+        if not (t.is_finite() if finite is None else finite):
             raise InvalidValue("transition", f"frame {t.frame}",
                                "obs, next_obs and reward must be finite")
         if t.action.shape != (self.action_dims,):

@@ -185,7 +185,7 @@ class Run:
             self._quarantine.append((t.frame, t.episode, "episode quarantined",
                                      quarantine_blob(t)))
         else:
-            self._store(t)
+            self._store(t, finite)
         ep.episode_return += t.reward
         ep.length += 1
         c.frame += 1
@@ -211,11 +211,11 @@ class Run:
             self._store(t)
         return False
 
-    def _store(self, t: Transition) -> None:
+    def _store(self, t: Transition, finite: bool | None = None) -> None:
         j = self.replay.next_eviction_block()
         if j is not None:  # W_j: the weights just before the update that follows B_j's eviction
             self.storage.put_weights(j, self.learner.policy_tensors())
-        seq = self.replay.add(t)
+        seq = self.replay.add(t, finite)
         b = self.config.block_size
         if (seq + 1) % b == 0:
             self.storage.put_block((seq + 1) // b, self.replay.export(seq + 1 - b, seq + 1))

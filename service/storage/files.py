@@ -20,15 +20,18 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: Path, data: bytes) -> str:
-    """Write data to path atomically and durably; returns its SHA-256 hex."""
+def atomic_write(path: Path, data: bytes, sync_dir: bool = True) -> str:
+    """Write data to path atomically and durably; returns its SHA-256 hex. With
+    `sync_dir=False` the caller fsyncs the directory (once for many files) before relying on
+    the rename being durable."""
     tmp = path.with_name(path.name + TMP_SUFFIX)
     with open(tmp, "wb") as f:
         f.write(data)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-    fsync_dir(path.parent)
+    if sync_dir:
+        fsync_dir(path.parent)
     return hashlib.sha256(data).hexdigest()
 
 

@@ -62,6 +62,7 @@ class Storage:
         self.weights: dict[int, WeightsRow] = {}
         self._pending: list[tuple[str, Any]] = []
         self._replaced: list[Path] = []
+        self._unsynced_dirs: set[Path] = set()  # renames not yet durable: fsync before commit
 
     # --- lifecycle ------------------------------------------------------------------------
 
@@ -131,7 +132,8 @@ class Storage:
 
     def _write(self, kind: str, stem: str, data: bytes) -> FileRow:
         rel = f"{kind}/{stem}-{secrets.token_hex(4)}"
-        sha = files.atomic_write(self.root / rel, data)
+        sha = files.atomic_write(self.root / rel, data, sync_dir=False)
+        self._unsynced_dirs.add(self.root / kind)
         return FileRow(rel, sha, len(data))
 
     def put_block(self, idx: int, arrays: codec.Arrays) -> BlockRow:
@@ -199,6 +201,9 @@ class Storage:
 
     def commit(self, c: Commit) -> Commit:
         """Make pending rows, records and drops durable at once; fills c.ids."""
+        for d in self._unsynced_dirs:  # every pending file's rename is durable before its row
+            files.fsync_dir(d)
+        self._unsynced_dirs.clear()
         dropped = self._apply_drop_in_memory(c.drop) if c.drop else []
         run = self.run_id
         q = self.conn.execute
