@@ -186,7 +186,8 @@ class Run:
                                      quarantine_blob(t)))
         else:
             self._store(t, finite)
-        ep.episode_return += t.reward
+        if finite:  # a NaN reward would poison the episode's return and its metric row
+            ep.episode_return += t.reward
         ep.length += 1
         c.frame += 1
         self.obs = t.next_obs
