@@ -39,6 +39,7 @@ def measure(capacity: int, rewinds: list[int], repeats: int, mode: str) -> dict[
     with tempfile.TemporaryDirectory() as d, Run.create(cfg, d) as run:
         run.step(capacity + 12_000)
         out["stored_bytes"] = run.storage.total_bytes()
+        out["replay_bytes"] = run.replay.nbytes
         for r in rewinds:
             times, discarded = [], []
             for _ in range(repeats):
@@ -69,7 +70,9 @@ def main() -> None:
           + "   (median ms to restore R frames)")
     for res in results:
         print(f"{res['mode']:6s} {res['capacity']:9d} "
-              + " ".join(f"{res['rewinds'][r]['median_ms']:9.1f}" for r in rewinds))
+              + " ".join(f"{res['rewinds'][r]['median_ms']:9.1f}" for r in rewinds)
+              + f"   replay {res['replay_bytes'] / 2**20:.1f} MiB,"
+              f" stored {res['stored_bytes'] / 2**20:.1f} MiB")
     summary: dict[str, Any] = {"results": results}
     exact = {r["capacity"]: r for r in results if r["mode"] == "exact"}
     if 100_000 in exact and 2_000 in rewinds:

@@ -63,6 +63,11 @@ class ReplayMemory:
         self._block_hashes: dict[int, bytes] = {}
 
     @property
+    def nbytes(self) -> int:
+        """Memory held by the preallocated slots."""
+        return sum(v.nbytes for v in self._data.values())
+
+    @property
     def start(self) -> int:
         """Seq of the oldest transition held."""
         return self.added - self.size
