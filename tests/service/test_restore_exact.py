@@ -48,6 +48,15 @@ class ExactRestore(RuleBasedStateMachine):
         # history after c is gone: a later restore cannot land there
         self.seen = {f: v for f, v in self.seen.items() if f <= expected_c}
 
+    @rule(data=st.data())
+    def paper_restore(self, data: st.DataObject) -> None:
+        """A paper restore in between: its result becomes a checkpoint at the target."""
+        target = data.draw(st.integers(self.run.oldest_restorable_frame(), self.run.frame))
+        self.run.restore(target, mode="paper")
+        assert self.run.frame == target and self.run.checkpoints()[-1].frame == target
+        self.seen = {f: v for f, v in self.seen.items() if f < target}
+        self.seen[target] = self._now()
+
     @rule()
     def reopen(self) -> None:
         before = self._now()
