@@ -243,6 +243,8 @@ class Daemon:
             self.workers.pop(run_id, None)
         code = h.process.exitcode
         ex = h.exited
+        if ex is not None and "frame" in ex:  # where the worker's last checkpoint left it
+            self.registry.set_status(run_id, {**h.status, "frame": ex["frame"]})
         if ex is None or ex["state"] == "failed":
             err = ex["error"]["message"] if ex else _exit_reason(code)
             log.error("run %s failed: %s", run_id, err)

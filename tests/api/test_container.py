@@ -86,6 +86,10 @@ def test_the_container_command_line_runs_outside_a_container(tmp_path: Path) -> 
     out = proc.stdout.read().decode() if proc.stdout else ""
     assert code == 0, out
     assert f"http://127.0.0.1:{port}/" in out  # it printed the dashboard's address
-    with sqlite3.connect(f"file:{tmp_path / 'data' / 'simguard.db'}?mode=ro", uri=True) as db:
-        reason = db.execute("SELECT reason FROM checkpoints ORDER BY frame DESC").fetchone()[0]
-    assert reason == "close"  # SIGTERM reached the runs: they checkpointed before exiting
+    data = tmp_path / "data"
+    with sqlite3.connect(f"file:{data / 'simguard.db'}?mode=ro", uri=True) as db:
+        newest = db.execute("SELECT MAX(frame) FROM checkpoints").fetchone()[0]
+    with sqlite3.connect(data / "daemon.db") as db:
+        status = json.loads(db.execute("SELECT status FROM daemon_runs").fetchone()[0])
+    # SIGTERM reached the runs: each checkpointed the frame it stopped at before exiting
+    assert newest == status["frame"] > 0

@@ -4,6 +4,7 @@ checkpoint and stop cleanly, and resume at the next start)."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -71,12 +72,12 @@ def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(60) == 0
     # SIGTERM: the run checkpointed where it stopped and is still marked to resume
-    with sqlite3.connect(f"file:{data / 'simguard.db'}?mode=ro", uri=True) as db:
-        reason = db.execute("SELECT reason FROM checkpoints WHERE run_id=? ORDER BY frame DESC",
-                            (ids[0],)).fetchone()[0]
-        state = sqlite3.connect(data / "daemon.db").execute(
-            "SELECT state FROM daemon_runs WHERE id=?", (ids[0],)).fetchone()[0]
-    assert reason == "close" and state == "running"
+    newest = _checkpoints(data, ids[0])[-1][0]
+    with sqlite3.connect(data / "daemon.db") as db:
+        state, status = db.execute("SELECT state, status FROM daemon_runs WHERE id=?",
+                                   (ids[0],)).fetchone()
+    assert state == "running"
+    assert newest == json.loads(status)["frame"] > cps[-1][0] + 100
 
 
 def _cmdline(p: Path) -> bytes:
