@@ -94,10 +94,19 @@ def tunnelling(
     found: list[Violation] = []
     pos0, mat0 = prev.geom_pos, prev.geom_mat
     pos1, mat1 = rays.end_of_step_poses(cur.frame)
+    _, touching = cur.active_contacts
+    thick = cfg.geom_thickness
     for g in check:
         start, end = pos0[g], pos1[g]
+        distance = float(np.linalg.norm(end - start))
+        # Only geoms it could have jumped clean over (thinner than the move), or that it
+        # touches now (it may have sunk into them), can have been crossed.
+        candidates = cfg.candidates[g]
+        partners = touching[(touching == g).any(axis=1)].ravel()
+        candidates = candidates[(2.0 * thick[candidates] < distance)
+                                | np.isin(candidates, partners)]
         best, hit = -1.0, -1
-        for h in cfg.candidates[g]:
+        for h in candidates:
             # the path in h's frame: where g's centre was relative to h, and where it is now
             a = mat0[h].reshape(3, 3).T @ (start - pos0[h])
             b = mat1[h].reshape(3, 3).T @ (end - pos1[h])
@@ -106,7 +115,6 @@ def tunnelling(
                 best, hit = x, int(h)
         if hit < 0:
             continue
-        distance = float(np.linalg.norm(end - start))
         name, other = cfg.geom_names[g], cfg.geom_names[hit]
         body = cfg.body_names[cfg.geom_body[g]]
         found.append(Violation(
