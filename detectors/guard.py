@@ -118,9 +118,10 @@ class DetectorSuite:
         delta = now - before
         if not ((now * now) @ self._state_weight <= 1.0 and cur.max_depth <= self.contact_floor):
             return False
-        # No coordinate moved over a third of its body's trigger (squared) => no body moved
-        # farther than its trigger; if one did, the exact per-body test decides.
-        if not (delta * delta * self._move_weight).max() <= 1.0 / 3.0 and geoms_to_check(
+        # Summed over all geoms, squared moves weighted by 1/trigger^2 <= 1 => no geom moved
+        # farther than its trigger. Many-geom models often fail that sum; then the exact
+        # per-geom test decides.
+        if not (delta * delta) @ self._move_weight <= 1.0 and geoms_to_check(
                 prev, cur, self.tunnelling).size:
             return False
         work = float((now[en.force] * en.work_gear) @ delta[en.work_index])

@@ -330,7 +330,8 @@ class SnapshotReader:
                 all_depth = con.includemargin - con.dist
                 keep = all_depth > self.contact_floor
                 depth, geom, exclude = all_depth[keep], con.geom[keep], con.exclude[keep]
-        return Snapshot(frame, d.time, float(self._energy.sum()), flat, self._layout,
+        energy = self._energy
+        return Snapshot(frame, d.time, float(energy[0] + energy[1]), flat, self._layout,
                         max_depth, depth, geom, exclude, self._warning.tobytes(), after_reset)
 
 
