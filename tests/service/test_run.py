@@ -116,3 +116,12 @@ def test_continue_episode_puts_physics_back(make_run: Callable[..., Run]) -> Non
     assert (run.obs == obs).all() and run.episode.length == length
     run.step(50)
     assert run.frame == c + 50
+
+
+def test_humanoid_trains_with_a_branching_head(make_run: Callable[..., Run]) -> None:
+    run = make_run(env_id="Humanoid-v5", learning_starts=40, train_every=2, action_bins=3)
+    assert (run.codec.dims, run.codec.bins) == (17, 3)  # 51 outputs, not 3 ** 17
+    run.step(120)
+    assert run.learner.updates > 0
+    assert run.frame == 120 or run.restores()  # a rollback moves the frame back
+    assert run.guard is not None
