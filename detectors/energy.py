@@ -50,7 +50,7 @@ class EnergyConfig:
 def energy_residual(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> tuple[float, float]:
     """(residual r, actuator work W) in J for the step prev -> cur."""
     index = cfg.work_index
-    work = float((cur.flat[cfg.force] * cfg.work_gear) @ (cur.flat[index] - prev.flat[index]))
+    work = float((cur.flat[cfg.force] * cfg.work_gear).dot(cur.flat[index] - prev.flat[index]))
     return cur.energy - prev.energy - work, work
 
 

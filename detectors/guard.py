@@ -72,6 +72,14 @@ def mujoco_parts(env: gym.Env) -> tuple[Any, Any, int]:
     return model, data, int(getattr(base, "frame_skip", 1))
 
 
+def _square_norm(values: Any) -> float:
+    """|x|^2 of a float array (NaN if it holds a NaN), 0 for anything else; ndarray.dot on a
+    1-D array is the cheapest numpy call that sees every element."""
+    if type(values) is np.ndarray and values.dtype.kind == "f":
+        return values.dot(values) if values.ndim == 1 else float(np.vdot(values, values))
+    return 0.0
+
+
 class DetectorSuite:
     """The detectors of one model, run in causal order on a pair of snapshots."""
 
@@ -116,15 +124,15 @@ class DetectorSuite:
         ins, en = self.instability, self.energy
         now, before = cur.flat, prev.flat
         delta = now - before
-        if not ((now * now) @ self._state_weight <= 1.0 and cur.max_depth <= self.contact_floor):
+        if not ((now * now).dot(self._state_weight) <= 1.0 and cur.max_depth <= self.contact_floor):
             return False
         # Summed over all geoms, squared moves weighted by 1/trigger^2 <= 1 => no geom moved
         # farther than its trigger. Many-geom models often fail that sum; then the exact
         # per-geom test decides.
-        if not (delta * delta) @ self._move_weight <= 1.0 and geoms_to_check(
+        if not (delta * delta).dot(self._move_weight) <= 1.0 and geoms_to_check(
                 prev, cur, self.tunnelling).size:
             return False
-        work = float((now[en.force] * en.work_gear) @ delta[en.work_index])
+        work = float((now[en.force] * en.work_gear).dot(delta[en.work_index]))
         residual = cur.energy - prev.energy - work
         if not residual <= (en.reset_tol_j if prev.after_reset else en.tol_j):
             return False
@@ -132,11 +140,8 @@ class DetectorSuite:
             return False
         if abs(cur.time - prev.time - ins.step_time) > ins.time_tol:
             return False
-        if isinstance(action, np.ndarray) and action.dtype.kind == "f" and not (
-                np.vdot(action, action) <= ins.huge_sq):
-            return False
-        if isinstance(observation, np.ndarray) and observation.dtype.kind == "f" and not (
-                np.vdot(observation, observation) <= ins.huge_sq):
+        if not (_square_norm(action) <= ins.huge_sq
+                and _square_norm(observation) <= ins.huge_sq):
             return False
         return reward is None or abs(reward) <= ins.huge  # type: ignore[no-any-return]
 

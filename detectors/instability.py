@@ -54,7 +54,7 @@ def _vector_peak(values: Any) -> float:
     if isinstance(values, np.ndarray):
         if values.dtype.kind != "f":
             return 0.0
-        return float(np.vdot(values, values))
+        return float(values.dot(values) if values.ndim == 1 else np.vdot(values, values))
     if isinstance(values, float):
         return values * values
     return 0.0
@@ -122,7 +122,7 @@ def instability(
 ) -> list[Violation]:
     state = cur.flat[cfg.state]
     found: list[Violation] = []
-    if not (state * state) @ cfg.state_weight <= 1.0:
+    if not (state * state).dot(cfg.state_weight) <= 1.0:
         found = _state_findings(cur, cfg)
     huge_sq = cfg.huge_sq
     sq_action = _vector_peak(action)

@@ -260,6 +260,7 @@ class ModelFacts:
         )
 
 
+_new_tuple = tuple.__new__
 _EMPTY_F = np.zeros(0)
 _EMPTY_F.flags.writeable = False
 _EMPTY_G = np.zeros((0, 2), dtype=np.int32)
@@ -331,8 +332,10 @@ class SnapshotReader:
                 keep = all_depth > self.contact_floor
                 depth, geom, exclude = all_depth[keep], con.geom[keep], con.exclude[keep]
         energy = self._energy
-        return Snapshot(frame, d.time, float(energy[0] + energy[1]), flat, self._layout,
-                        max_depth, depth, geom, exclude, self._warning.tobytes(), after_reset)
+        # tuple.__new__ skips NamedTuple's Python-level __new__: this runs every env step.
+        return _new_tuple(Snapshot, (frame, d.time, float(energy[0] + energy[1]), flat,
+                                     self._layout, max_depth, depth, geom, exclude,
+                                     self._warning.tobytes(), after_reset))
 
 
 class RayCaster(Protocol):
