@@ -19,6 +19,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -115,14 +116,27 @@ async def load_phase(port: int, run_id: str, n: int, interval: float,
     return lat, errors
 
 
-def fps_between(base: str, run_id: str, t0: float, t1: float) -> float:
-    """Mean of the worker's per-interval fps over its samples taken in (t0, t1] (Unix time)."""
-    points = httpx.get(f"{base}/api/v1/runs/{run_id}/metrics", params={"limit": 10_000},
-                       timeout=10).json()["points"]
-    inside = [p["fps"] for p in points if t0 < p["t"] <= t1 and p["fps"] > 0]
-    if not inside:
-        raise RuntimeError(f"no fps samples between t={t0} and t={t1}")
-    return statistics.fmean(inside)
+class FpsSampler(threading.Thread):
+    """Reads the run's live fps (the worker's per-interval measure) twice a second in both
+    phases alike. Not from the metrics series: a rollback deletes the samples it rewinds."""
+
+    def __init__(self, base: str, run_id: str) -> None:
+        super().__init__(daemon=True)
+        self.url, self.samples = f"{base}/api/v1/runs/{run_id}", []
+        self.done = threading.Event()
+
+    def run(self) -> None:
+        with httpx.Client(timeout=10) as client:
+            while not self.done.wait(0.5):
+                r = client.get(self.url).json()
+                if r["state"] == "running" and r["fps"]:
+                    self.samples.append((time.time(), float(r["fps"])))
+
+    def mean(self, t0: float, t1: float) -> float:
+        inside = [f for t, f in self.samples if t0 < t <= t1]
+        if not inside:
+            raise RuntimeError(f"no fps samples between t={t0} and t={t1}")
+        return statistics.fmean(inside)
 
 
 def cpu_seconds(pid: int) -> float:
@@ -139,8 +153,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pollers", type=int, default=20)
     ap.add_argument("--interval-s", type=float, default=0.25, help="per poller (default 0.25)")
-    ap.add_argument("--phase-s", type=float, default=12.0)
-    ap.add_argument("--rounds", type=int, default=2, help="no-load/load pairs")
+    ap.add_argument("--phase-s", type=float, default=8.0)
+    ap.add_argument("--rounds", type=int, default=4, help="no-load/load pairs")
     ap.add_argument("--port", type=int, default=8765)
     ap.add_argument("--json", help="also write the JSON result here")
     args = ap.parse_args()
@@ -173,6 +187,8 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
         time.sleep(0.5)
     lat: list[float] = []
     errors: list[str] = []
+    sampler = FpsSampler(base, run_id)
+    sampler.start()
     quiet: list[tuple[float, float]] = []
     loaded: list[tuple[float, float]] = []
     cpu = {"server": 0.0, "pollers": 0.0, "wall": 0.0}  # during the loaded phases
@@ -191,9 +207,13 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
                 errors += er
             else:
                 time.sleep(args.phase_s)
-            phase.append((t0 + 1.0, time.time()))  # the first second: the phase change
-    fps_q = statistics.fmean(fps_between(base, run_id, *p) for p in quiet)
-    fps_l = statistics.fmean(fps_between(base, run_id, *p) for p in loaded)
+            # the first second still reports the previous phase's interval
+            phase.append((t0 + 1.0, time.time()))
+    sampler.done.set()
+    sampler.join()
+    per_q = [sampler.mean(*p) for p in quiet]
+    per_l = [sampler.mean(*p) for p in loaded]
+    fps_q, fps_l = statistics.fmean(per_q), statistics.fmean(per_l)
     lat.sort()
     p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1000
     drop = (1 - fps_l / fps_q) * 100
@@ -203,6 +223,7 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
         "error_samples": errors[:5], "p50_ms": round(lat[len(lat) // 2] * 1000, 2),
         "p99_ms": round(p99, 2), "fps_no_load": round(fps_q, 1), "fps_load": round(fps_l, 1),
         "fps_drop_pct": round(drop, 1), "cpus": os.cpu_count(),
+        "fps_by_round": [[round(q, 1), round(x, 1)] for q, x in zip(per_q, per_l, strict=True)],
         "server_cpu_share": round(cpu["server"] / cpu["wall"], 3),
         "pollers_cpu_share": round(cpu["pollers"] / cpu["wall"], 3),
         "load_average_1m": [round(x, 2) for x in (*load_avg, os.getloadavg()[0])],

@@ -80,6 +80,11 @@ class Registry:
             raise RunNotFound(run_id)
         return _record(rows[0])
 
+    def require(self, run_id: str) -> None:
+        """RunNotFound unless the run exists (cheaper than `get` for pollers)."""
+        if not self._q("SELECT 1 FROM daemon_runs WHERE id=? AND deleted=0", (run_id,)):
+            raise RunNotFound(run_id)
+
     def all(self) -> list[RunRecord]:
         rows = self._q("SELECT id, state, error, total_frames, memory_bytes, created, updated, "
                        "status FROM daemon_runs WHERE deleted=0 ORDER BY created, id")

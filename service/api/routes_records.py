@@ -32,7 +32,7 @@ async def metrics(request: Request, daemon: DaemonDep, run_id: str = RunId,
                                      description="only points with a frame above this"),
                   limit: int = Query(2000, ge=1, le=10_000)) -> Response:
     """Time series (frame, episode return, loss, epsilon, fps), oldest first."""
-    daemon.record(run_id)
+    daemon.registry.require(run_id)
     points = [MetricPoint(**p) for p in daemon.registry.samples(run_id, since, limit)]
     nxt = points[-1].frame if points else since
     return tagged(request, MetricSeries(run_id=run_id, points=points, next_since=nxt))
@@ -45,7 +45,7 @@ async def violations(request: Request, daemon: DaemonDep, store: StoreDep,
                      detector: str | None = Query(None, min_length=1, max_length=64),
                      limit: int = Query(1000, ge=1, le=10_000)) -> Response:
     """Violation records with their evidence, by id (ascending)."""
-    daemon.record(run_id)
+    daemon.registry.require(run_id)
     rows = [ViolationOut(**v) for v in store.violations(run_id, since_id, detector, limit)]
     nxt = rows[-1].id if rows else since_id
     return tagged(request, ViolationList(run_id=run_id, violations=rows, next_since_id=nxt))
@@ -54,7 +54,7 @@ async def violations(request: Request, daemon: DaemonDep, store: StoreDep,
 @router.get("/checkpoints", response_model=CheckpointList)
 async def checkpoints(request: Request, daemon: DaemonDep, store: StoreDep,
                       run_id: str = RunId) -> Response:
-    daemon.record(run_id)
+    daemon.registry.require(run_id)
     rows = [CheckpointOut(frame=c["frame"], digest=c["digest"], bytes=c["bytes"],
                           reason=c["reason"], created=c["created"], replay_size=c["size"])
             for c in store.checkpoints(run_id)]
@@ -64,6 +64,6 @@ async def checkpoints(request: Request, daemon: DaemonDep, store: StoreDep,
 @router.get("/restores", response_model=RestoreList)
 async def restores(request: Request, daemon: DaemonDep, store: StoreDep,
                    run_id: str = RunId) -> Response:
-    daemon.record(run_id)
+    daemon.registry.require(run_id)
     rows = [RestoreOut(**asdict(r)) for r in store.restores(run_id)]
     return tagged(request, RestoreList(run_id=run_id, restores=rows))

@@ -190,7 +190,13 @@ function pick(ev) {
 }
 
 async function init() {
-  state.info = await fetch(API + "/info").then((r) => r.json());
+  try {
+    state.info = await fetch(API + "/info").then((r) => r.json());
+  } catch (e) {  // the daemon is not up (yet): try again
+    $("conn").textContent = "cannot reach the daemon: " + e.message;
+    setTimeout(init, 2000);
+    return;
+  }
   try {
     state.info.detectors = (await api("/detectors")).detectors.map((d) => d.name);
   } catch (e) { state.info.detectors = []; }
