@@ -24,10 +24,11 @@ FIXED_BYTES = 4 + 8 + 8 + 3
 class Footprint:
     replay_bytes: int
     network_bytes: int
+    batch_bytes: int  # one sampled batch and its activations, forward and backward
 
     @property
     def total(self) -> int:
-        return self.replay_bytes + self.network_bytes
+        return self.replay_bytes + self.network_bytes + self.batch_bytes
 
 
 def probe_env(config: RunConfig) -> tuple[int, int, int]:
@@ -59,7 +60,9 @@ def footprint(config: RunConfig, obs_size: int, dims: int, bins: int) -> Footpri
     sizes = [obs_size, *config.hidden_sizes]
     params = sum((a + 1) * b for a, b in itertools.pairwise(sizes))
     params += (sizes[-1] + 1) * (dims * bins + 1)  # advantage head (+ dueling value head)
-    return Footprint(config.replay_capacity * per, 16 * params)
+    widths = sum(config.hidden_sizes) + dims * bins
+    batch = config.batch_size * (per + 3 * 4 * widths)
+    return Footprint(config.replay_capacity * per, 16 * params, batch)
 
 
 def check_budget(config: RunConfig, budget: int) -> Footprint:
@@ -67,6 +70,10 @@ def check_budget(config: RunConfig, budget: int) -> Footprint:
     if fp.network_bytes > budget:
         raise InvalidValue("hidden_sizes", list(config.hidden_sizes),
                            f"networks need {fp.network_bytes} bytes, over the memory budget of "
+                           f"{budget} bytes")
+    if fp.batch_bytes > budget:
+        raise InvalidValue("batch_size", config.batch_size,
+                           f"a batch needs {fp.batch_bytes} bytes, over the memory budget of "
                            f"{budget} bytes")
     if fp.total > budget:
         raise InvalidValue("replay_capacity", config.replay_capacity,

@@ -76,6 +76,7 @@ def test_replay_memory_over_the_budget_is_422(client) -> None:
                   "replay_capacity")
     assert "memory budget" in body["message"] and body["value"] == 2_000_000
     _error(client.post(RUNS, json=tiny_run(hidden_sizes=[4096, 4096])), 422, "hidden_sizes")
+    _error(client.post(RUNS, json=tiny_run(batch_size=10**9)), 422, "batch_size")
 
 
 def test_malformed_json_is_422(client) -> None:
