@@ -83,8 +83,10 @@ function renderRun() {
 }
 
 function axisRange() {
+  // the live frame lags the store by up to one status interval: cover both
   const last = state.points.length ? state.points[state.points.length - 1].frame : 0;
-  return [0, Math.max(1, state.run ? state.run.frame : 0, last)];
+  const run = state.run || { frame: 0, checkpoints: {} };
+  return [0, Math.max(1, run.frame, last, run.checkpoints.newest_frame || 0)];
 }
 
 function draw() {
