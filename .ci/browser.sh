@@ -49,7 +49,8 @@ PY
 schemathesis run openapi.yaml --url "http://127.0.0.1:$PORT" \
     --header "Authorization: Bearer $TOKEN" \
     --checks all --exclude-checks positive_data_acceptance \
-    --max-examples "${SIMGUARD_CI_EXAMPLES:-40}" --workers 1 --generation-deterministic
+    --max-examples "${SIMGUARD_CI_EXAMPLES:-40}" --workers 1 --generation-deterministic \
+    --generation-database none
 if grep -E "Traceback|ERROR" "$DATA/server.log"; then
     echo "server logged errors during schemathesis" >&2
     exit 1
