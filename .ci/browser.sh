@@ -46,11 +46,12 @@ PY
 
 # positive_data_acceptance is left out: a schema-valid env_id such as "0" is still no
 # gymnasium env, and the API answers 422 naming it, as it must.
-schemathesis run openapi.yaml --url "http://127.0.0.1:$PORT" \
+# run from the temporary directory: schemathesis keeps a cache in its working directory
+ROOT="$PWD"
+(cd "$DATA" && schemathesis run "$ROOT/openapi.yaml" --url "http://127.0.0.1:$PORT" \
     --header "Authorization: Bearer $TOKEN" \
     --checks all --exclude-checks positive_data_acceptance \
-    --max-examples "${SIMGUARD_CI_EXAMPLES:-40}" --workers 1 --generation-deterministic \
-    --generation-database none
+    --max-examples "${SIMGUARD_CI_EXAMPLES:-40}" --workers 1 --generation-deterministic)
 if grep -E "Traceback|ERROR" "$DATA/server.log"; then
     echo "server logged errors during schemathesis" >&2
     exit 1
