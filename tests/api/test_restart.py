@@ -12,7 +12,6 @@ import sqlite3
 from pathlib import Path
 
 import httpx
-import pytest
 from api_support import free_port, start_daemon, tiny_run, wait_for
 
 from service import Run
@@ -87,15 +86,14 @@ def _cmdline(p: Path) -> bytes:
         return b""
 
 
-@pytest.mark.parametrize("resume", ["false"])
-def test_resume_on_start_can_be_turned_off(tmp_path: Path, resume: str) -> None:
+def test_resume_on_start_can_be_turned_off(tmp_path: Path) -> None:
     data, port = tmp_path / "data", free_port()
     api = f"http://127.0.0.1:{port}/api/v1"
     proc = start_daemon(data, port)
     run_id = httpx.post(f"{api}/runs", json=tiny_run(), timeout=30).json()["id"]
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(60) == 0
-    proc = start_daemon(data, port, env={"SIMGUARD_RESUME_ON_START": resume})
+    proc = start_daemon(data, port, env={"SIMGUARD_RESUME_ON_START": "false"})
     try:
         assert httpx.get(f"{api}/runs/{run_id}", timeout=5).json()["state"] == "stopped"
     finally:
