@@ -30,6 +30,7 @@ log = logging.getLogger("simguard.daemon")
 class Handle:
     """The daemon's side of one worker process."""
 
+    run_id: str
     process: BaseProcess
     conn: Connection
     send_lock: threading.Lock = field(default_factory=threading.Lock)
@@ -186,7 +187,7 @@ class Daemon:
                 h.conn.send({**msg, "id": h.next_id})
             except (BrokenPipeError, OSError):
                 h.futures.pop(h.next_id)
-                fut.set_exception(WrongState("?", "exiting", str(msg.get("op"))))
+                fut.set_exception(WrongState(h.run_id, "exiting", str(msg.get("op"))))
         return fut
 
     def _supervise(self) -> None:
@@ -285,7 +286,7 @@ class Daemon:
                                 name=f"simguard-run-{rec.id}")
         proc.start()
         child.close()
-        self.workers[rec.id] = Handle(proc, parent)  # live status: from its first report
+        self.workers[rec.id] = Handle(rec.id, proc, parent)  # live status: from its first report
         self.registry.set_state(rec.id, "running")
         log.info("run %s: worker pid %s", rec.id, proc.pid)
 
