@@ -6,7 +6,8 @@
 For each capacity a CartPole-v1 run collects capacity + 12,000 frames (training every 8
 frames, so the checkpoints hold real Adam state), so the ring is full and long rewinds need
 evicted blocks back from disk. Each measurement: restore to now - R (wall time of
-`run.restore`, the commit's fsync included), then collect R frames again to the same level.
+`run.restore`, the commit's fsync included; also the part before the commit, which is what
+depends on R and capacity; fsync latency is the noisy rest), then collect R frames again.
 Target: restoring 2,000 frames with a 100,000-transition memory <= 100 ms; 10k -> 100k
 within 3x.
 """
@@ -41,16 +42,19 @@ def measure(capacity: int, rewinds: list[int], repeats: int, mode: str) -> dict[
         out["stored_bytes"] = run.storage.total_bytes()
         out["replay_bytes"] = run.replay.nbytes
         for r in rewinds:
-            times, discarded = [], []
+            times, before_commit, discarded = [], [], []
             for _ in range(repeats):
                 level = run.frame
                 t0 = time.perf_counter()
                 report = run.restore(level - r, mode=mode)
                 times.append(time.perf_counter() - t0)
+                before_commit.append(report.seconds)
                 discarded.append(report.frames_discarded)
                 run.step(level - run.frame)  # collect the rewound frames again
             out["rewinds"][r] = {"median_ms": 1e3 * statistics.median(times),
-                                 "max_ms": 1e3 * max(times), "frames_discarded": discarded}
+                                 "max_ms": 1e3 * max(times),
+                                 "median_ms_before_commit": 1e3 * statistics.median(before_commit),
+                                 "frames_discarded": discarded}
     return out
 
 
@@ -58,7 +62,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--capacities", default="10000,50000,100000")
     ap.add_argument("--rewinds", default="500,1000,2000,5000,10000")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--modes", default="exact,paper")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
@@ -73,6 +77,10 @@ def main() -> None:
               + " ".join(f"{res['rewinds'][r]['median_ms']:9.1f}" for r in rewinds)
               + f"   replay {res['replay_bytes'] / 2**20:.1f} MiB,"
               f" stored {res['stored_bytes'] / 2**20:.1f} MiB")
+    print("before the commit's fsync (the part that depends on R and capacity):")
+    for res in results:
+        print(f"{res['mode']:6s} {res['capacity']:9d} " + " ".join(
+            f"{res['rewinds'][r]['median_ms_before_commit']:9.1f}" for r in rewinds))
     summary: dict[str, Any] = {"results": results}
     exact = {r["capacity"]: r for r in results if r["mode"] == "exact"}
     if 100_000 in exact and 2_000 in rewinds:
@@ -80,10 +88,11 @@ def main() -> None:
         summary["exact_2000_at_100k_ms"] = ms
         summary["target_100ms_met"] = ms <= 100
     if 10_000 in exact and 100_000 in exact:
-        ratios = {r: exact[100_000]["rewinds"][r]["median_ms"]
-                  / exact[10_000]["rewinds"][r]["median_ms"] for r in rewinds}
-        summary["ratio_100k_over_10k"] = ratios
-        summary["within_3x"] = all(v <= 3 for v in ratios.values())
+        for key in ("median_ms", "median_ms_before_commit"):
+            ratios = {r: exact[100_000]["rewinds"][r][key] / exact[10_000]["rewinds"][r][key]
+                      for r in rewinds}
+            summary[f"ratio_100k_over_10k_{key}"] = ratios
+            summary[f"within_3x_{key}"] = all(v <= 3 for v in ratios.values())
     print(json.dumps(summary, indent=2))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
