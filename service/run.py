@@ -19,7 +19,7 @@ from detectors import Violation
 from service import checkpoint
 from service.config import RunConfig
 from service.envs import make_env, physics_state, set_physics_state
-from service.errors import CorruptFile, InvalidValue
+from service.errors import CorruptFile, InvalidValue, NotFound
 from service.learner import ActionCodec, Learner
 from service.records import Transition
 from service.replay import ReplayMemory
@@ -95,6 +95,9 @@ class Run:
         return run
 
     def _resume(self, at_frame: int | None, pending: int | None) -> None:
+        if not self.storage.checkpoints:
+            raise NotFound(f"run {self.id} has no durable checkpoint (its creation was "
+                           f"interrupted)")
         frames = sorted(f for f in self.storage.checkpoints if at_frame is None or f <= at_frame)
         if not frames:
             raise InvalidValue("at_frame", at_frame, "no checkpoint at or before it")

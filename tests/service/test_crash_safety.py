@@ -91,3 +91,12 @@ def test_corrupt_block_stops_only_the_restores_that_need_it(tmp_path: Path) -> N
     report = run.restore(500)  # needs blocks 4 and 5 only
     assert report.checkpoint_frame == 500 and run.digest() == expected[500]
     run.close()
+
+
+def test_run_killed_during_creation_is_reported(tmp_path: Path) -> None:
+    from service.errors import NotFound
+    from service.storage import Storage
+
+    Storage.create(tmp_path, "half", "CartPole-v1", small_config().model_dump_json()).close()
+    with pytest.raises(NotFound, match="run half has no durable checkpoint"):
+        Run.open(tmp_path, "half")
