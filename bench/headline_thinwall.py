@@ -51,15 +51,10 @@ class RunResult:
 
 
 def run_config(condition: str, seed: int, frames: int) -> dict[str, Any]:
-    return {
-        "env_id": "simguard/ThinWall-v0", "seed": seed, "algo": "double_dqn",
-        "gamma": 0.95, "lr": 5e-4, "batch_size": 64, "hidden_sizes": (64, 64),
-        "replay_capacity": 20_000, "block_size": 500, "learning_starts": 1_000,
-        "train_every": 1, "target_update_every": 500, "epsilon_start": 1.0,
-        "epsilon_end": 0.05, "epsilon_decay_frames": frames // 2,
-        "guard": condition != "none",
-        "on_violation": "rollback" if condition == "none" else condition,
-    }
+    from service.presets import thinwall_settings
+
+    return {**thinwall_settings(seed, frames), "guard": condition != "none",
+            "on_violation": "rollback" if condition == "none" else condition}
 
 
 def evaluate(run: Any, episodes: int, seed: int) -> Evaluation:

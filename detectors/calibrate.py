@@ -5,7 +5,11 @@ steps kept apart), and the profile's threshold is the observed maximum times a s
 Penetration thresholds are only ever loosened (a deeper clean contact than the default allows),
 since a policy that has learned to move lands harder than random actions do. The energy
 tolerance is fitted both ways, with a wider margin, because the model-derived default is
-deliberately loose for unknown models; it never goes below DEFAULT_ENERGY_FLOOR_J.
+deliberately loose for unknown models; it never goes below DEFAULT_ENERGY_FLOOR_J nor below
+half the model-derived default: a trained policy uses more of the model than random actions
+do (InvertedPendulum's learned policy brakes against the rail's soft joint limit, whose
+stored energy MuJoCo's E does not count, for residuals up to 2.7 J where random actions give
+0).
 """
 
 from __future__ import annotations
@@ -108,7 +112,8 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         seen.steps += 1
         if terminated or truncated or i == zero_from - 1:
             guard.reset(seed=int(rng.integers(2**31)))
-    energy_tol = max(DEFAULT_ENERGY_FLOOR_J, energy_margin * seen.energy)
+    floor = max(DEFAULT_ENERGY_FLOOR_J, 0.5 * base.energy_tolerances(guard.facts)[0])
+    energy_tol = max(floor, energy_margin * seen.energy)
     reset_tol = max(energy_tol, energy_margin * seen.energy_reset)
     return Profile(
         model=env_id,

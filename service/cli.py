@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pydantic import ValidationError
 
 from service.errors import SimguardError
+from service.serve_cli import add_commands as add_serve_commands
 from service.train_cli import add_subcommands
 
 
@@ -31,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zero-actions", action="store_true", help="step with zero actions")
     p.set_defaults(func=_cmd_scan)
     add_subcommands(sub)
+    add_serve_commands(sub)
     return parser
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from service.config import RunConfig
+from service.presets import preset_config
 from service.settings import Settings
 from service.worker import WorkerOptions, worker_main
 from service.worker_budget import check_budget
@@ -291,10 +292,9 @@ class Daemon:
         log.info("run %s: worker pid %s", rec.id, proc.pid)
 
 
-def default_config(env_id: str) -> RunConfig:
-    """The daemon's demonstration run: small enough to train visibly on two cores."""
-    return RunConfig(env_id=env_id, seed=0, hidden_sizes=(64, 64), replay_capacity=50_000,
-                     block_size=1_000, learning_starts=1_000, epsilon_decay_frames=20_000)
+def default_config(env_id: str, frames: int | None = None) -> RunConfig:
+    """The daemon's demonstration run (see service.presets)."""
+    return preset_config(env_id, frames=frames or 60_000)
 
 
 def _exit_reason(code: int | None) -> str:

@@ -12,6 +12,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+import scenes
 from detectors import PhysicsGuard
 from service.config import RunConfig
 from service.errors import InvalidValue
@@ -25,6 +26,7 @@ def is_mujoco(env: gym.Env) -> bool:
 
 
 def make_env(config: RunConfig) -> tuple[gym.Env, PhysicsGuard | None]:
+    scenes.register_envs()  # the project's own scenes; the registry is per process
     try:
         env = gym.make(config.env_id, **config.env_kwargs)
     except (gym.error.Error, TypeError) as exc:

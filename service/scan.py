@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+import scenes
 from detectors import DETECTOR_ORDER, PhysicsGuard
 
 
@@ -41,6 +42,7 @@ def scan(env_id: str, steps: int, seed: int = 0, zero_actions: bool = False) -> 
     """Step a raw and a guarded copy of env_id with the same actions, interleaved in blocks."""
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
+    scenes.register_envs()
     raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id))
     rng = np.random.default_rng(seed)
     space = raw.action_space

@@ -36,8 +36,9 @@ class Settings(BaseSettings):
     auth_reads: bool = False  # reads need the token too
     resume_on_start: bool = True
     # The run created when the data directory holds none ("" or none: no default run).
-    default_run_env: str | None = "InvertedPendulum-v5"
-    default_run_frames: int | None = Field(default=300_000, ge=1)
+    # ThinWall-v0 with the guard on: violations and restores show on the dashboard at once.
+    default_run_env: str | None = "simguard/ThinWall-v0"
+    default_run_frames: int | None = Field(default=200_000, ge=1)
     max_body_bytes: int = Field(default=64 << 10, ge=1024)
     torch_threads: int = Field(default=1, ge=1)
     status_interval_s: float = Field(default=0.5, gt=0.0, le=10.0)

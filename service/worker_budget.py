@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+import scenes
 from service.config import RunConfig
 from service.errors import InvalidValue
 
@@ -36,6 +37,7 @@ def probe_env(config: RunConfig) -> tuple[int, int, int]:
     field at fault. Any failure of gymnasium to build the env is the caller's input."""
     if not ENV_ID.match(config.env_id):
         raise InvalidValue("env_id", config.env_id, "not a gymnasium env id")
+    scenes.register_envs()  # the project's own scenes; the registry is per process
     try:
         env = gym.make(config.env_id, **config.env_kwargs)
     except Exception as exc:  # unknown id, missing package, bad kwargs: all the caller's input

@@ -37,7 +37,8 @@ def create_app(settings: Settings, start_daemon: bool = True) -> FastAPI:
         app.state.views = RunViews(daemon, app.state.store)
         daemon.start()
         if settings.default_run_env and not daemon.registry.all():
-            run_id = daemon.create(default_config(settings.default_run_env),
+            run_id = daemon.create(default_config(settings.default_run_env,
+                                                  settings.default_run_frames),
                                    settings.default_run_frames)
             log.info("default run %s (%s) created", run_id, settings.default_run_env)
         try:

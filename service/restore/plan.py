@@ -100,6 +100,8 @@ def plan_restore(s: StoredState, frame: int, mode: str) -> RestorePlan:
 
 
 def _plan_exact(s: StoredState, frame: int) -> RestorePlan:
+    if frame == s.now:
+        return _plan_live(s, frame)
     c = [cp for cp in s.checkpoints if cp.frame <= frame][-1]
     lo, hi = c.start, c.added
     miss_lo, miss_hi = _missing(s, lo, hi)
@@ -116,6 +118,21 @@ def _plan_exact(s: StoredState, frame: int) -> RestorePlan:
         drop=Drop(checkpoints_after=c.frame, blocks_past_seq=hi,
                   weights=_weights_after(s, lo), history_from_frame=c.frame),
         frames_discarded=s.now - c.frame)
+
+
+def _plan_live(s: StoredState, frame: int) -> RestorePlan:
+    """Restore to F = now: nothing at or after F entered the learning state, so the live state
+    is the newest restore point at or before F, and nothing is discarded. An inline detector's
+    rollback is this case: the violating transition was never stored or trained on; rewinding
+    to the block checkpoint would only throw good frames away."""
+    return RestorePlan(
+        mode="exact", target_frame=frame, frame_after=frame, replay_lo=s.start,
+        replay_hi=s.added, from_blocks=(s.start, s.start), from_tail=(s.added, s.added),
+        blocks=(), checkpoint_frame=None, case=None, weights_source="live",
+        weights_index=None, discard=(s.added, s.added),
+        drop=Drop(checkpoints_after=frame, blocks_past_seq=s.added, weights=frozenset(),
+                  history_from_frame=frame),
+        frames_discarded=0)
 
 
 def _plan_paper(s: StoredState, frame: int) -> RestorePlan:

@@ -77,7 +77,7 @@ def test_the_container_command_line_runs_outside_a_container(tmp_path: Path) -> 
         hc = subprocess.run(_exec_form("HEALTHCHECK"), env={**os.environ, **env}, timeout=30)
         assert hc.returncode == 0
         runs = httpx.get(f"http://127.0.0.1:{port}/api/v1/runs", timeout=10).json()["runs"]
-        assert [r["env_id"] for r in runs] == ["InvertedPendulum-v5"]  # the default run
+        assert [r["env_id"] for r in runs] == ["simguard/ThinWall-v0"]  # the default run
         wait_for(lambda: httpx.get(f"http://127.0.0.1:{port}/api/v1/runs/{runs[0]['id']}",
                                    timeout=5).json()["frame"] > 0, timeout=90)
     finally:

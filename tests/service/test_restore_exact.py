@@ -1,5 +1,6 @@
 """Exact mode, property-based: after any sequence of training, restores and reopens, a restore
-brings back exactly the digest and replay frames recorded at the chosen checkpoint."""
+brings back exactly the digest and replay frames recorded at the chosen restore point: the
+newest checkpoint at or before the target, or the live state when the target is `now`."""
 
 from __future__ import annotations
 
@@ -40,6 +41,13 @@ class ExactRestore(RuleBasedStateMachine):
     @rule(data=st.data())
     def restore(self, data: st.DataObject) -> None:
         target = data.draw(st.integers(self.run.oldest_restorable_frame(), self.run.frame))
+        if target == self.run.frame:  # nothing from F on entered the learning state
+            before = self._now()
+            report = self.run.restore(target)
+            assert report.checkpoint_frame is None and report.frames_discarded == 0
+            assert report.weights_source == "live"
+            assert self.run.frame == target and self._now() == before
+            return
         expected_c = max(f for f in self.seen if f <= target)
         report = self.run.restore(target)
         assert report.checkpoint_frame == expected_c

@@ -1,0 +1,36 @@
+"""Run configurations known to train well, shared by the daemon's default run and bench/."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from scenes import THINWALL_ID
+from service.config import RunConfig
+
+
+def thinwall_settings(seed: int = 0, frames: int = 60_000) -> dict[str, Any]:
+    """DQN on ThinWall-v0: learns the glitch within ~25k frames when nothing stops it.
+
+    gamma 0.95 makes the 14-step route through the wall clearly better paid than the 30-step
+    route around it (the scene pays only +1 at the goal).
+    """
+    return {
+        "env_id": THINWALL_ID, "seed": seed, "algo": "double_dqn", "gamma": 0.95, "lr": 5e-4,
+        "batch_size": 64, "hidden_sizes": (64, 64), "replay_capacity": 20_000,
+        "block_size": 500, "learning_starts": 1_000, "train_every": 1,
+        "target_update_every": 500, "epsilon_start": 1.0, "epsilon_end": 0.05,
+        "epsilon_decay_frames": max(frames // 2, 1),
+    }
+
+
+def preset_config(env_id: str, seed: int = 0, frames: int = 60_000,
+                  **overrides: Any) -> RunConfig:
+    """The preset for env_id: ThinWall-v0's own, else a small network that trains visibly on
+    two cores."""
+    if env_id == THINWALL_ID:
+        settings = thinwall_settings(seed, frames)
+    else:
+        settings = {"env_id": env_id, "seed": seed, "hidden_sizes": (64, 64),
+                    "replay_capacity": 50_000, "block_size": 1_000, "learning_starts": 1_000,
+                    "epsilon_decay_frames": 20_000}
+    return RunConfig(**{**settings, **overrides})
