@@ -34,6 +34,13 @@ class EnergyConfig:
     force: slice  # where Snapshot.flat holds the actuator forces
     work_index: NDArray[np.intp]  # per actuator: index into Snapshot.flat of its coordinate
     work_gear: NDArray[np.float64]
+    # Limited hinge/slide joints: where Snapshot.flat holds their position and their
+    # generalized constraint force, their range, and how near a limit counts as at it.
+    limit_qpos: NDArray[np.intp]
+    limit_force: NDArray[np.intp]
+    limit_lo: NDArray[np.float64]
+    limit_hi: NDArray[np.float64]
+    limit_band: NDArray[np.float64]
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> EnergyConfig:
@@ -44,7 +51,30 @@ class EnergyConfig:
         for i, (qpos_index, g) in enumerate(facts.actuator_joint):
             if qpos_index >= 0:
                 index[i], gear[i] = qpos_index, g
-        return cls(tol, reset, slice(cut[4], cut[5]), index, gear)
+        lim = np.array(facts.limited_joints, dtype=np.float64).reshape(-1, 4)
+        frc = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody,
+                              facts.ngeom)[-1]
+        return cls(tol, reset, slice(cut[4], cut[5]), index, gear, lim[:, 0].astype(np.intp),
+                   frc + lim[:, 1].astype(np.intp), lim[:, 2], lim[:, 3],
+                   0.02 * (lim[:, 3] - lim[:, 2]))
+
+
+def limit_work(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> float:
+    """Work of joint-limit constraint forces on joints at (or past) a limit in this step.
+
+    MuJoCo's limits are soft: a joint pressed into one stores energy that E does not count
+    and gives it back on release (InvertedPendulum's learned policy braking at the rail's end:
+    actuator work -4.9 J, E unchanged). That release is physics, not a glitch, so it is
+    credited on the slow path, with the constraint force as mj_step left it.
+    """
+    if not cfg.limit_qpos.size:
+        return 0.0
+    q0, q1 = prev.flat[cfg.limit_qpos], cur.flat[cfg.limit_qpos]
+    near = np.minimum(np.minimum(q0, q1) - cfg.limit_lo, cfg.limit_hi - np.maximum(q0, q1))
+    at = near <= cfg.limit_band
+    if not at.any():
+        return 0.0
+    return float((cur.flat[cfg.limit_force[at]] * (q1[at] - q0[at])).sum())
 
 
 def energy_residual(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> tuple[float, float]:
@@ -63,14 +93,20 @@ def energy(
     tol = cfg.reset_tol_j if prev.after_reset else cfg.tol_j
     if not residual > tol:
         return []
+    limits = limit_work(prev, cur, cfg)
+    residual -= limits
+    if not residual > tol:
+        return []
     return [Violation(
         detector=ENERGY,
         frame=cur.frame,
         severity=residual / tol,
         message=(f"energy rose {cur.energy - prev.energy:+.3f} J with actuator work "
-                 f"{work:+.3f} J: residual {residual:+.3f} J > tolerance {tol:.3f} J"
+                 f"{work:+.3f} J and joint-limit work {limits:+.3f} J: residual "
+                 f"{residual:+.3f} J > tolerance {tol:.3f} J"
                  + (" (first step after reset)" if prev.after_reset else "")),
         evidence={"energy_before_j": prev.energy, "energy_after_j": cur.energy,
-                  "actuator_work_j": work, "residual_j": residual, "tolerance_j": tol,
+                  "actuator_work_j": work, "joint_limit_work_j": limits,
+                  "residual_j": residual, "tolerance_j": tol,
                   "after_reset": prev.after_reset},
     )]

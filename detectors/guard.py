@@ -107,7 +107,7 @@ class DetectorSuite:
         # Weights over the whole of Snapshot.flat, zero outside the part each test reads, so
         # that each test is one multiply and one dot product with no slicing.
         size = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody,
-                               facts.ngeom)[-1] + 9 * facts.ngeom
+                               facts.ngeom)[-1] + facts.nv
         self._state_weight = np.zeros(size)
         self._state_weight[self.instability.state] = self.instability.state_weight
         self._move_weight = np.zeros(size)

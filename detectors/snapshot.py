@@ -101,7 +101,12 @@ class Snapshot(NamedTuple):
     @property
     def geom_mat(self) -> NDArray[np.float64]:
         """World orientations of the geoms, (ngeom, 9) row-major rotation matrices."""
-        return _read_only(self.flat[self.layout[8] :].reshape(-1, 9))
+        return _read_only(self.flat[self.layout[8] : self.layout[9]].reshape(-1, 9))
+
+    @property
+    def qfrc_constraint(self) -> NDArray[np.float64]:
+        """Generalized constraint forces (contacts, joint limits, equalities), (nv,)."""
+        return _read_only(self.flat[self.layout[9] :])
 
     @property
     def active_contacts(self) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
@@ -189,6 +194,14 @@ def _actuator_joints(model: mujoco.MjModel) -> tuple[tuple[int, float], ...]:
     return tuple(out)
 
 
+def _limited_joints(model: mujoco.MjModel) -> tuple[tuple[int, int, float, float], ...]:
+    scalar = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+    return tuple(
+        (int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j]), float(model.jnt_range[j, 0]),
+         float(model.jnt_range[j, 1]))
+        for j in range(model.njnt) if model.jnt_limited[j] and model.jnt_type[j] in scalar)
+
+
 def _initial_overlap(model: mujoco.MjModel, thickness_pairs: int) -> NDArray[np.float64]:
     """Depth of contacts present at the model's reference pose: overlap the model itself allows."""
     allowed = np.zeros((thickness_pairs, thickness_pairs))
@@ -229,6 +242,7 @@ class ModelFacts:
     body_names: tuple[str, ...]
     geom_names: tuple[str, ...]
     actuator_joint: tuple[tuple[int, float], ...]  # (qpos index or -1, gear) per actuator
+    limited_joints: tuple[tuple[int, int, float, float], ...]  # hinge/slide: qpos, dof, range
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, frame_skip: int = 1, name: str = "") -> ModelFacts:
@@ -257,6 +271,7 @@ class ModelFacts:
             body_names=tuple(model.body(i).name or f"body{i}" for i in range(model.nbody)),
             geom_names=tuple(model.geom(i).name or f"geom{i}" for i in range(model.ngeom)),
             actuator_joint=_actuator_joints(model),
+            limited_joints=_limited_joints(model),
         )
 
 
@@ -272,8 +287,10 @@ _EMPTY_I.flags.writeable = False
 def snapshot_layout(nq: int, nv: int, na: int, nu: int, nbody: int = 0,
                     ngeom: int = 0) -> tuple[int, ...]:
     """Cut points of Snapshot.flat: ends of qpos, qvel, act, ctrl, actuator lengths, forces,
-    energies, body positions and geom positions; geom orientations run to the end."""
-    return tuple(int(x) for x in np.cumsum((nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom)))
+    energies, body positions, geom positions and geom orientations; the generalized
+    constraint forces run to the end."""
+    parts = (nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom, 9 * ngeom)
+    return tuple(int(x) for x in np.cumsum(parts))
 
 
 class SnapshotReader:
@@ -290,9 +307,10 @@ class SnapshotReader:
         self._energy = data.energy
         self._parts = (data.qpos, data.qvel, data.act, data.ctrl, data.actuator_length,
                        data.actuator_force, data.energy, data.xpos.reshape(-1),
-                       data.geom_xpos.reshape(-1), data.geom_xmat.reshape(-1))
-        for name, view in (("xpos", self._parts[-3]), ("geom_xpos", self._parts[-2]),
-                           ("geom_xmat", self._parts[-1])):
+                       data.geom_xpos.reshape(-1), data.geom_xmat.reshape(-1),
+                       data.qfrc_constraint)
+        for name, view in (("xpos", self._parts[-4]), ("geom_xpos", self._parts[-3]),
+                           ("geom_xmat", self._parts[-2])):
             if not np.shares_memory(view, getattr(data, name)):
                 raise TypeError(f"MjData.{name} is not contiguous; cannot take a flat view")
         self._layout = snapshot_layout(model.nq, model.nv, model.na, model.nu, model.nbody,

@@ -60,7 +60,7 @@ class TunnellingConfig:
         sink = profile.tunnelling_sink_scale * thick
         mine = sink[active & np.isfinite(sink)]
         return cls(jump_sq, np.repeat(1.0 / jump_sq, 3), slice(cut[7], cut[8]),
-                   slice(cut[8], None), float(mine.min()) if mine.size else np.inf, thick,
+                   slice(cut[8], cut[9]), float(mine.min()) if mine.size else np.inf, thick,
                    sink, active, candidates, facts.geom_names, facts.body_names, facts.geom_body)
 
 

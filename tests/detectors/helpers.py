@@ -93,7 +93,7 @@ def make_snapshot(frame: int = 1, time: float = 0.01, qpos: Any = (0.0,), qvel: 
     geom_mat = np.tile(np.eye(3).ravel(), (len(geom_pos), 1))
     layout = snapshot_layout(len(qpos), len(qvel), 0, nu, len(body_pos), len(geom_pos))
     flat = np.concatenate([qpos, qvel, ctrl, length, force, [energy, 0.0], body_pos.ravel(),
-                           geom_pos.ravel(), geom_mat.ravel()])
+                           geom_pos.ravel(), geom_mat.ravel(), np.zeros(len(qvel))])
     depth = np.asarray(contact_depth, float)
     geom = np.asarray(contact_geom, np.int32).reshape(-1, 2)
     return Snapshot(frame, time, energy, flat, layout, float(depth.max()) if depth.size else 0.0,

@@ -14,7 +14,9 @@ from tests.detectors.helpers import make_snapshot
 
 def _energy_cfg(tol=1.0, reset_tol=10.0):
     # one actuator acting on qpos[0] with gear 2; flat = qpos qvel ctrl length force E E ...
-    return EnergyConfig(tol, reset_tol, slice(4, 5), np.array([0]), np.array([2.0]))
+    none_i, none_f = np.zeros(0, np.intp), np.zeros(0)
+    return EnergyConfig(tol, reset_tol, slice(4, 5), np.array([0]), np.array([2.0]),
+                        none_i, none_i, none_f, none_f, none_f)
 
 
 def test_energy_gain_matching_actuator_work_is_clean():
@@ -34,6 +36,21 @@ def test_energy_from_nowhere_is_flagged_with_values():
     assert math.isclose(v.evidence["residual_j"], 5.0)
     assert math.isclose(v.severity, 5.0)
     assert "residual +5.000 J" in v.message
+
+
+def test_energy_released_by_a_soft_joint_limit_is_credited():
+    """qpos[0] limited to [-1, 1]: the limit pushes the joint back out with 4 N over 0.5."""
+    cut = snapshot_layout(1, 1, 0, 1, 1, 0)
+    cfg = EnergyConfig(1.0, 10.0, slice(cut[4], cut[5]), np.array([0]), np.array([1.0]),
+                       np.array([0]), np.array([cut[9]]), np.array([-1.0]), np.array([1.0]),
+                       np.array([0.04]))
+    prev = make_snapshot(qpos=[1.01], length=[0.0], force=[0.0], energy=1.0)
+    cur = make_snapshot(qpos=[0.51], length=[0.0], force=[0.0], energy=3.0)
+    assert energy(prev, cur, None, cfg) != []  # no constraint force recorded: flagged
+    flat = cur.flat.copy()
+    flat[cut[9]] = -4.0  # the limit's generalized force: 4 N pushing back into range
+    released = cur._replace(flat=flat)
+    assert energy(prev, released, None, cfg) == []
 
 
 def test_energy_loss_is_never_flagged():
@@ -150,7 +167,7 @@ def _ball_tunnelling_cfg():
     jump_sq = np.array([0.01**2, np.inf])
     cut = snapshot_layout(1, 1, 0, 0, 2, 2)
     return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
-                            slice(cut[8], None), 0.02, np.array([0.02, 0.005]),
+                            slice(cut[8], cut[9]), 0.02, np.array([0.02, 0.005]),
                             np.array([0.02, 0.005]), np.array([True, False]),
                             (np.array([1], np.int32), np.array([0], np.int32)),
                             ("ball", "wall"), ("world", "ball"), np.array([1, 0], np.int32))
