@@ -1,5 +1,6 @@
-"""Violations through the API from real training: InvertedPendulum-v5 with this seed trips the
-energy detector after about 15k frames (on_violation=alert keeps the run going). Slow: ~40 s."""
+"""Violations through the API from real training: on ThinWall-v0 random exploration sends the
+ball through the thin wall within a few hundred frames, and the tunnelling detector reports it
+(on_violation=alert keeps the run going). Slow: ~30 s."""
 
 from __future__ import annotations
 
@@ -8,9 +9,9 @@ import pytest
 from tests.api.api_support import wait_for
 
 RUNS = "/api/v1/runs"
-CONFIG = dict(env_id="InvertedPendulum-v5", seed=3, hidden_sizes=[64, 64], replay_capacity=20000,
-              block_size=1000, learning_starts=1000, epsilon_decay_frames=20000,
-              on_violation="alert")
+CONFIG = dict(env_id="simguard/ThinWall-v0", seed=3, hidden_sizes=[64, 64],
+              replay_capacity=20000, block_size=1000, learning_starts=1000,
+              epsilon_decay_frames=20000, on_violation="alert")
 
 
 @pytest.mark.slow
