@@ -12,10 +12,9 @@ WORKDIR /app
 RUN pip install --index-url https://download.pytorch.org/whl/cpu "torch==2.13.0"
 COPY pyproject.toml README.md ./
 COPY detectors ./detectors
+COPY scenes ./scenes
 COPY service ./service
-# Editable, so the dashboard's static files are found next to the code (they are not yet
-# package data in pyproject.toml).
-RUN pip install -e .
+RUN pip install .
 
 USER simguard
 VOLUME ["/data"]
