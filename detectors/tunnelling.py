@@ -9,11 +9,12 @@ seen a step late), and it is tested in the other geom's own frame, start and end
 that geom's pose at the same instant: two moving limbs are judged by their relative motion.
 
 Two cheap prefilters decide when anything is cast: a centre can only jump clean over a geom
-if it moved farther than that geom is thick (twice the thinnest solid half-extent among its
-candidates), and it can only end inside a geom if its contact is at least as deep as its own
-half-extent (soft contact letting it sink through). Models whose soft contacts let a centre
-sink into another geom in clean running (Pusher's wrist into the object) get a calibrated
-`tunnelling_sink_scale` > 1 on that half-extent. Half-spaces cannot be jumped over.
+if it moved farther than that geom is thick plus its own half-extent (twice the thinnest solid
+half-extent among its candidates, plus its own), and it can only end inside a geom if its
+contact is at least as deep as its own half-extent (soft contact letting it sink through).
+Models whose soft contacts let a centre sink into another geom in clean running (Pusher's
+wrist into the object) get a calibrated `tunnelling_sink_scale` > 1 on that half-extent.
+Half-spaces cannot be jumped over.
 """
 
 from __future__ import annotations
@@ -53,8 +54,10 @@ class TunnellingConfig:
         candidates = tuple(np.flatnonzero(facts.collide[g]).astype(np.int32)
                            for g in range(facts.ngeom))
         active = facts.geom_movable & np.array([c.size > 0 for c in candidates], dtype=bool)
-        jump = np.array([2.0 * float(thick[c].min()) if c.size else np.inf
-                         for c in candidates])
+        # To cross h with no contact at either end, g's centre must cover h's thickness plus
+        # its own half-extent on the way in (a centre that ends inside h sinks: see above).
+        jump = np.array([2.0 * float(thick[c].min()) + thick[g] if c.size else np.inf
+                         for g, c in enumerate(candidates)])
         jump_sq = np.where(active, jump**2, np.inf)
         cut = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody, facts.ngeom)
         sink = profile.tunnelling_sink_scale * thick
