@@ -13,8 +13,9 @@ from detectors.findings import (
     Violation,
 )
 from detectors.guard import DetectorSuite, GuardConfig, PhysicsGuard
+from detectors.model_facts import ModelFacts
 from detectors.profile import Profile, shipped_profile, shipped_profiles
-from detectors.snapshot import ModelFacts, Snapshot, SnapshotReader
+from detectors.snapshot import Snapshot, SnapshotReader
 
 __all__ = [
     "DETECTOR_ORDER", "ENERGY", "INSTABILITY", "PENETRATION", "TUNNELLING",

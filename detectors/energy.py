@@ -14,8 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from detectors.findings import ENERGY, Violation
+from detectors.model_facts import ModelFacts
 from detectors.profile import Profile
-from detectors.snapshot import ModelFacts, Snapshot, snapshot_layout
+from detectors.snapshot import Snapshot, snapshot_layout
 
 
 @dataclass(frozen=True, eq=False)

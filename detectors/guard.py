@@ -21,10 +21,10 @@ from detectors.findings import (
     Violation,
 )
 from detectors.instability import InstabilityConfig, instability
+from detectors.model_facts import ModelFacts
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
 from detectors.snapshot import (
-    ModelFacts,
     MujocoRays,
     Snapshot,
     SnapshotReader,

@@ -21,8 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from detectors.findings import INSTABILITY, Violation
+from detectors.model_facts import ModelFacts
 from detectors.profile import Profile
-from detectors.snapshot import BAD_STATE_WARNINGS, WARN_NAMES, ModelFacts, Snapshot
+from detectors.snapshot import BAD_STATE_WARNINGS, WARN_NAMES, Snapshot
 
 # Severity of a non-finite value or a MuJoCo bad-state warning: there is no finite ratio to
 # report, JSON has no Infinity, and it must sort above every finite ratio.

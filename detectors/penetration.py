@@ -8,8 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from detectors.findings import PENETRATION, Violation
+from detectors.model_facts import ModelFacts
 from detectors.profile import Profile
-from detectors.snapshot import ModelFacts, Snapshot
+from detectors.snapshot import Snapshot
 
 GROUND, SOLID, SELF = 0, 1, 2
 CATEGORY_NAMES = ("ground contact", "contact", "self-contact")

@@ -9,7 +9,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from detectors.snapshot import ModelFacts
+from detectors.model_facts import ModelFacts
 
 # Depth limits as multiples of the pair's size (detectors/penetration.py: pair_sizes). Solids
 # flip through each other at 1.0; a clean fast bounce off a thin wall measured 0.75.

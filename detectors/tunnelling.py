@@ -25,8 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from detectors.findings import TUNNELLING, Violation
+from detectors.model_facts import ModelFacts
 from detectors.profile import Profile
-from detectors.snapshot import ModelFacts, RayCaster, Snapshot, snapshot_layout
+from detectors.snapshot import RayCaster, Snapshot, snapshot_layout
 
 _NONE = np.zeros(0, dtype=np.intp)
 
