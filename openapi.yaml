@@ -1023,6 +1023,10 @@ components:
           type: boolean
           title: Restore New Episode
           default: true
+        glitch_terminal:
+          type: boolean
+          title: Glitch Terminal
+          default: false
         retention_bytes:
           type: integer
           minimum: 65536.0
@@ -1478,6 +1482,10 @@ components:
           type: boolean
           title: Restore New Episode
           default: true
+        glitch_terminal:
+          type: boolean
+          title: Glitch Terminal
+          default: false
         retention_bytes:
           type: integer
           minimum: 65536.0

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-CONDITIONS = ("none", "rollback", "quarantine")
+CONDITIONS = ("none", "rollback", "quarantine", "quarantine+terminal")
 
 
 @dataclass
@@ -51,10 +51,13 @@ class RunResult:
 
 
 def run_config(condition: str, seed: int, frames: int) -> dict[str, Any]:
+    """condition: none | rollback | quarantine | quarantine+terminal (glitch_terminal)."""
     from service.presets import thinwall_settings
 
-    return {**thinwall_settings(seed, frames), "guard": condition != "none",
-            "on_violation": "rollback" if condition == "none" else condition}
+    policy, _, terminal = condition.partition("+")
+    return {**thinwall_settings(seed, frames), "guard": policy != "none",
+            "on_violation": "rollback" if policy == "none" else policy,
+            "glitch_terminal": terminal == "terminal"}
 
 
 def evaluate(run: Any, episodes: int, seed: int) -> Evaluation:
@@ -129,7 +132,7 @@ def summarize(results: list[RunResult]) -> dict[str, dict[str, float]]:
             "restores": float(np.mean([r.restores for r in mine])),
         }
     if "none" in out:
-        for condition in ("rollback", "quarantine"):
+        for condition in CONDITIONS[1:]:
             if condition in out:
                 out[condition]["wall_clock_vs_unguarded"] = (
                     out[condition]["wall_clock_s"] / out["none"]["wall_clock_s"])
@@ -156,7 +159,8 @@ def plot(results: list[RunResult], summary: dict[str, dict[str, float]], path: P
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"none": "tab:red", "rollback": "tab:blue", "quarantine": "tab:green"}
+    colours = {"none": "tab:red", "rollback": "tab:blue", "quarantine": "tab:green",
+               "quarantine+terminal": "tab:purple"}
     fig, (ax_exploit, ax_legit, ax_bar) = plt.subplots(1, 3, figsize=(15, 4.2))
     for condition in summary:
         mine = [r for r in results if r.condition == condition]
@@ -186,13 +190,19 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=None)
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--conditions", default="none,rollback,quarantine",
+                        help=f"comma-separated, from {', '.join(CONDITIONS)}")
     parser.add_argument("--out", default="bench/results/headline")
     args = parser.parse_args()
     seeds = args.seeds or (2 if args.quick else 5)
     frames = args.frames or (15_000 if args.quick else 60_000)
     every = max(frames // 12, 1000)
     final_episodes = 40 if args.quick else 100
-    jobs = [(c, s, frames, every, final_episodes) for s in range(seeds) for c in CONDITIONS]
+    conditions = args.conditions.split(",")
+    unknown = sorted(set(conditions) - set(CONDITIONS))
+    if unknown:
+        parser.error(f"--conditions: unknown {unknown}; known: {list(CONDITIONS)}")
+    jobs = [(c, s, frames, every, final_episodes) for s in range(seeds) for c in conditions]
     start = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(train_one, jobs, chunksize=1)

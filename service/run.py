@@ -211,6 +211,9 @@ class Run:
             self.episode.quarantining = policy == "quarantine"
             names = ",".join(v.detector for v in t.violations)
             self._quarantine.append((t.frame, t.episode, names, quarantine_blob(t)))
+            if finite and policy == "quarantine" and self.config.glitch_terminal:
+                self._store(replace(t, reward=0.0, terminated=True, truncated=False,
+                                    violations=()))
         else:
             self._store(t)
         return False

@@ -58,6 +58,24 @@ def test_quarantine_keeps_violating_episode_tail_out(make_run: Callable[..., Run
     assert stored >= len({v.frame for v in found})
 
 
+def test_glitch_terminal_stores_the_glitch_as_a_dead_end(make_run: Callable[..., Run],
+                                                         tmp_path: Path) -> None:
+    run = hopper(make_run, tmp_path, "0.02", on_violation="quarantine", glitch_terminal=True)
+    run.step(300)
+    first = {}
+    for v in run.violations():
+        first[v.episode] = min(v.frame, first.get(v.episode, v.frame))
+    assert first
+    held = run.replay.export(run.replay.start, run.replay.added)
+    rows = {int(f): i for i, f in enumerate(held["frame"])}
+    for episode, frame in first.items():
+        i = rows[frame]  # the violating step is kept, as a terminal step without reward
+        assert held["terminated"][i] and held["reward"][i] == 0.0
+        later = [f for f, e in zip(held["frame"], held["episode"], strict=True)
+                 if int(e) == episode and f > frame]
+        assert later == []  # the rest of the episode stays out
+
+
 @pytest.mark.parametrize("mode", ["exact", "paper"])
 def test_rollback_restores_before_the_violation(make_run: Callable[..., Run], tmp_path: Path,
                                                 mode: str) -> None:
