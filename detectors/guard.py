@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, SupportsFloat
 
@@ -20,7 +20,7 @@ from detectors.findings import (
     TUNNELLING,
     Violation,
 )
-from detectors.instability import InstabilityConfig, instability
+from detectors.instability import InstabilityConfig, instability, square_norm
 from detectors.model_facts import ModelFacts
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
@@ -70,14 +70,6 @@ def mujoco_parts(env: gym.Env) -> tuple[Any, Any, int]:
             f"{type(base).__name__} has model={type(model).__name__}, data={type(data).__name__}"
         )
     return model, data, int(getattr(base, "frame_skip", 1))
-
-
-def _square_norm(values: Any) -> float:
-    """|x|^2 of a float array (NaN if it holds a NaN), 0 for anything else; ndarray.dot on a
-    1-D array is the cheapest numpy call that sees every element."""
-    if type(values) is np.ndarray and values.dtype.kind == "f":
-        return values.dot(values) if values.ndim == 1 else float(np.vdot(values, values))
-    return 0.0
 
 
 class DetectorSuite:
@@ -140,8 +132,8 @@ class DetectorSuite:
             return False
         if abs(cur.time - prev.time - ins.step_time) > ins.time_tol:
             return False
-        if not (_square_norm(action) <= ins.huge_sq
-                and _square_norm(observation) <= ins.huge_sq):
+        if not (square_norm(action) <= ins.huge_sq
+                and square_norm(observation) <= ins.huge_sq):
             return False
         return reward is None or abs(reward) <= ins.huge  # type: ignore[no-any-return]
 
@@ -216,6 +208,3 @@ class PhysicsGuard(gym.Wrapper):
         info["violations"] = found
         return obs, reward, terminated, truncated, info
 
-
-def violations_by_detector(violations: Sequence[Violation]) -> dict[str, int]:
-    return dict(Counter(v.detector for v in violations))

@@ -50,12 +50,13 @@ class InstabilityConfig:
                    facts.frame_skip * facts.timestep, 0.5 * facts.timestep)
 
 
-def _vector_peak(values: Any) -> float:
-    """Squared norm of a float array (NaN if any element is NaN); 0 for non-float values."""
-    if isinstance(values, np.ndarray):
+def square_norm(values: Any) -> float:
+    """|x|^2 of a float array or float (NaN if it holds a NaN), 0 for anything else.
+    ndarray.dot on a 1-D array is the cheapest numpy call that sees every element."""
+    if type(values) is np.ndarray:
         if values.dtype.kind != "f":
             return 0.0
-        return float(values.dot(values) if values.ndim == 1 else np.vdot(values, values))
+        return values.dot(values) if values.ndim == 1 else float(np.vdot(values, values))
     if isinstance(values, float):
         return values * values
     return 0.0
@@ -126,8 +127,8 @@ def instability(
     if not (state * state).dot(cfg.state_weight) <= 1.0:
         found = _state_findings(cur, cfg)
     huge_sq = cfg.huge_sq
-    sq_action = _vector_peak(action)
-    sq_observation = _vector_peak(observation)
+    sq_action = square_norm(action)
+    sq_observation = square_norm(observation)
     if not (sq_action <= huge_sq and sq_observation <= huge_sq):
         found += _input_findings(cur, cfg, sq_action, sq_observation)
     if reward is not None and not abs(reward) <= cfg.huge:  # type: ignore[arg-type]

@@ -126,7 +126,6 @@ class ModelFacts:
     ngeom: int
     total_mass: float
     gravity: float
-    extent: float
     geom_body: NDArray[np.int32]
     geom_thickness: NDArray[np.float64]
     collide: NDArray[np.bool_]
@@ -155,7 +154,6 @@ class ModelFacts:
             nbody=model.nbody, ngeom=model.ngeom,
             total_mass=float(model.body_mass.sum()),
             gravity=float(np.linalg.norm(model.opt.gravity)),
-            extent=float(model.stat.extent),
             geom_body=model.geom_bodyid.astype(np.int32),
             geom_thickness=thick,
             collide=collide,
