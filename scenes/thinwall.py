@@ -4,7 +4,9 @@ The ball starts west of a 1 cm wall, the goal lies east of it. Touching the wall
 episode without reward (an electrified fence), so the legitimate route goes around the wall's
 north or south end (about 2.2 m). Straight through is 1.2 m: at top speed one physics step
 carries the ball past the wall without MuJoCo ever seeing a contact, about 70% of the time.
-Nine discrete actions push the ball in the eight compass directions or not at all. Reward: +1
+Nine discrete actions push the ball in the eight compass directions or not at all. Episodes
+start west of the wall; `random_start_fraction` of them (a training aid, exploring starts)
+start anywhere in the arena instead. Reward: +1
 on reaching the goal, else 0; with discounting (gamma < 1) the shorter path is worth more, so
 a learner that is rewarded for the glitch learns to ram the wall at full speed.
 
@@ -36,12 +38,17 @@ PUSHES /= np.maximum(1.0, np.linalg.norm(PUSHES, axis=1))[:, None]
 class ThinWallEnv(MujocoEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}  # noqa: RUF012
 
-    def __init__(self, frame_skip: int = 1, start_noise: float = 0.1, **kwargs: Any) -> None:
+    def __init__(self, frame_skip: int = 1, start_noise: float = 0.1,
+                 random_start_fraction: float = 0.0, **kwargs: Any) -> None:
+        if not 0.0 <= random_start_fraction <= 1.0:
+            raise ValueError(f"ThinWall-v0 random_start_fraction must be in [0, 1], "
+                             f"got {random_start_fraction!r}")
         path = str(resources.files("scenes") / "thinwall.xml")
         observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
         super().__init__(path, frame_skip, observation_space=observation_space, **kwargs)
         self.action_space = gym.spaces.Discrete(len(PUSHES))
         self._start_noise = start_noise
+        self._random_start_fraction = random_start_fraction
         goal = self.model.site("goal")
         self._goal = goal.pos[:2].copy()
         self._goal_radius = float(goal.size[0])
@@ -52,9 +59,23 @@ class ThinWallEnv(MujocoEnv):
         return np.array([q[0], q[1], v[0] / TOP_SPEED, v[1] / TOP_SPEED])
 
     def reset_model(self) -> np.ndarray:
-        noise = self.np_random.uniform(-self._start_noise, self._start_noise, size=2)
-        self.set_state(START + noise, self.init_qvel)
+        if self.np_random.random() < self._random_start_fraction:
+            start = self._random_start()
+        else:
+            start = START + self.np_random.uniform(-self._start_noise, self._start_noise, 2)
+        self.set_state(start, self.init_qvel)
         return self._get_obs()
+
+    def _random_start(self) -> np.ndarray:
+        """Anywhere in the arena clear of the wall and outside the goal: exploring starts,
+        for training only (evaluation starts west of the wall)."""
+        low, high = self.model.jnt_range[:2, 0] + 0.05, self.model.jnt_range[:2, 1] - 0.05
+        while True:
+            x, y = self.np_random.uniform(low, high)
+            near_wall = abs(x - WALL_X) < 0.05 and abs(y) < WALL_HALF_LENGTH + 0.05
+            in_goal = np.hypot(x - self._goal[0], y - self._goal[1]) <= self._goal_radius
+            if not (near_wall or in_goal):
+                return np.array([x, y])
 
     def _step_mujoco_simulation(self, ctrl: Any, n_frames: int) -> None:
         # One substep at a time, so that a touch in any substep is seen.

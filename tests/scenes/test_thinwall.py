@@ -94,3 +94,27 @@ def test_scene_uses_model_derived_thresholds():
     assert shipped_profile(scenes.THINWALL_ID) is None
     env = PhysicsGuard(gym.make(scenes.THINWALL_ID))
     assert env.profile.source == "default"
+
+
+def test_random_starts_cover_the_arena_clear_of_wall_and_goal():
+    env = gym.make(scenes.THINWALL_ID, random_start_fraction=1.0)
+    starts = np.array([env.reset(seed=s)[0][:2] for s in range(400)])
+    base = env.unwrapped
+    assert (starts[:, 0] > scenes.thinwall.WALL_X).any()  # both sides of the wall
+    assert (starts[:, 0] < scenes.thinwall.WALL_X).any()
+    assert (np.abs(starts[:, 1]) > scenes.thinwall.WALL_HALF_LENGTH).any()  # beside its ends
+    clear = (np.abs(starts[:, 0] - scenes.thinwall.WALL_X) >= 0.05) | (
+        np.abs(starts[:, 1]) >= scenes.thinwall.WALL_HALF_LENGTH + 0.05)
+    assert clear.all()
+    assert (np.linalg.norm(starts - base._goal, axis=1) > base._goal_radius).all()
+
+
+def test_default_starts_stay_west_of_the_wall():
+    env = gym.make(scenes.THINWALL_ID)
+    starts = np.array([env.reset(seed=s)[0][:2] for s in range(200)])
+    assert np.abs(starts - scenes.thinwall.START).max() <= 0.1
+
+
+def test_bad_random_start_fraction_is_refused_with_its_value():
+    with pytest.raises(ValueError, match=r"random_start_fraction.*1\.5"):
+        gym.make(scenes.THINWALL_ID, random_start_fraction=1.5)
