@@ -1026,7 +1026,7 @@ components:
         glitch_terminal:
           type: boolean
           title: Glitch Terminal
-          default: false
+          default: true
         retention_bytes:
           type: integer
           minimum: 65536.0
@@ -1485,7 +1485,7 @@ components:
         glitch_terminal:
           type: boolean
           title: Glitch Terminal
-          default: false
+          default: true
         retention_bytes:
           type: integer
           minimum: 65536.0

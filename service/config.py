@@ -47,10 +47,10 @@ class RunConfig(BaseModel):
     on_violation: OnViolation = "rollback"
     restore_mode: RestoreMode = "exact"
     restore_new_episode: bool = True
-    # quarantine only: also store the violating step as the end of its episode without reward,
-    # so the learner sees the glitch as a dead end instead of never seeing it (measured on
-    # ThinWall-v0: exploit rate 11.8% -> 0.2%; see README, headline experiment).
-    glitch_terminal: bool = False
+    # rollback and quarantine: in place of the violating step, store its (obs, action) as the
+    # end of the episode without reward, so the learner sees the glitch as a dead end instead
+    # of never seeing it (see README, headline experiment).
+    glitch_terminal: bool = True
     retention_bytes: int = Field(default=1 << 30, ge=1 << 16)
 
     @field_validator("hidden_sizes")

@@ -19,15 +19,16 @@ from detectors import Violation
 from service import checkpoint
 from service.config import RunConfig
 from service.envs import make_env, physics_state, set_physics_state
-from service.errors import CorruptFile, InvalidValue, NotFound
+from service.errors import InvalidValue
 from service.learner import ActionCodec, Learner
 from service.records import Transition
 from service.replay import ReplayMemory
 from service.restore.apply import RestoreReport, apply_plan, quarantine_blob
 from service.restore.inputs import stored_state
 from service.restore.plan import plan_restore
+from service.resume import resume
 from service.state import Counters, Generators, digest
-from service.storage import Commit, Drop, Storage
+from service.storage import Commit, Storage
 from service.storage.retention import enforce_retention
 from service.views import StoredViolation, read_restores, read_violations
 
@@ -88,43 +89,11 @@ class Run:
         storage, config_json, pending = Storage.open(Path(data_dir), run_id)
         try:
             run = cls(RunConfig.model_validate_json(config_json), storage)
-            run._resume(at_frame, pending)
+            resume(run, at_frame, pending)
         except BaseException:
             storage.close()
             raise
         return run
-
-    def _resume(self, at_frame: int | None, pending: int | None) -> None:
-        if not self.storage.checkpoints:
-            raise NotFound(f"run {self.id} has no durable checkpoint (its creation was "
-                           f"interrupted)")
-        frames = sorted(f for f in self.storage.checkpoints if at_frame is None or f <= at_frame)
-        if not frames:
-            raise InvalidValue("at_frame", at_frame, "no checkpoint at or before it")
-        row = self.storage.checkpoints[frames[-1]]
-        tensors, meta = self.storage.read_checkpoint(row.frame)
-        loaded = checkpoint.load(tensors, meta, self.learner, self.gens)
-        b = self.config.block_size
-        for j in range(row.start // b + 1, loaded.tail_lo // b + 1):
-            if j not in self.storage.blocks:
-                raise CorruptFile(self.storage.root / "blocks", f"block B_{j} is missing")
-            arrays = self.storage.read_block(j)
-            lo = max(row.start, (j - 1) * b)
-            self.replay.write(lo, {k: v[lo - (j - 1) * b:] for k, v in arrays.items()})
-        self.replay.write(loaded.tail_lo, loaded.tail)
-        self.replay.set_extent(row.start, row.added)
-        self.counters, self.episode = loaded.counters, loaded.episode
-        self.episode.needs_reset = True  # the env process is new: begin a fresh episode
-        self.pending_reseed = pending
-        if digest(self.learner, self.counters, self.gens, self.replay) != row.digest:
-            raise CorruptFile(self.storage.path_of(row.file),
-                              "the restored learning state does not match its digest")
-        if row.frame != max(self.storage.checkpoints):
-            self.storage.commit(Commit(row.frame, pending, drop=Drop(
-                checkpoints_after=row.frame, blocks_past_seq=row.added,
-                weights=frozenset(j for j in self.storage.weights
-                                  if j >= 1 and (j - 1) * b >= row.start),
-                history_from_frame=row.frame)))
 
     def close(self) -> None:
         """Commit the state now (a `close` checkpoint) and release the run; idempotent."""
@@ -196,24 +165,34 @@ class Run:
         self.obs = t.next_obs
         if t.terminated or t.truncated or not finite:
             self._end_episode(eps)
+        self._train_and_commit()
+
+    def _train_and_commit(self) -> None:
         self._train()
-        if c.frame % self.config.block_size == 0:
+        if self.counters.frame % self.config.block_size == 0:
             self._checkpoint("block")
 
     def _on_violation(self, t: Transition, finite: bool) -> bool:
         """Apply the run's policy; True when a rollback replaced the learning state."""
         policy = self.config.on_violation
         self._violations += [(t.frame, t.episode, v.to_dict(), policy) for v in t.violations]
+        # glitch_terminal: the learner sees the glitch as a dead end (no reward, no future)
+        # instead of never seeing it, which would leave its value as optimistic as it was.
+        dead_end = replace(t, reward=0.0, terminated=True, truncated=False, violations=()) \
+            if finite and self.config.glitch_terminal and policy != "alert" else None
         if policy == "rollback":
             self.restore(t.frame, reason="violation", pending=(t,))
+            if dead_end is not None and self.frame == t.frame:  # restored to just before it
+                self._store(dead_end)
+                self.counters.frame += 1
+                self._train_and_commit()
             return True
         if policy == "quarantine" or not finite:
             self.episode.quarantining = policy == "quarantine"
             names = ",".join(v.detector for v in t.violations)
             self._quarantine.append((t.frame, t.episode, names, quarantine_blob(t)))
-            if finite and policy == "quarantine" and self.config.glitch_terminal:
-                self._store(replace(t, reward=0.0, terminated=True, truncated=False,
-                                    violations=()))
+            if dead_end is not None:
+                self._store(dead_end)
         else:
             self._store(t)
         return False

@@ -44,7 +44,7 @@ def test_alert_records_and_keeps_the_transition(make_run: Callable[..., Run],
 
 def test_quarantine_keeps_violating_episode_tail_out(make_run: Callable[..., Run],
                                                      tmp_path: Path) -> None:
-    run = hopper(make_run, tmp_path, "0.02", on_violation="quarantine")
+    run = hopper(make_run, tmp_path, "0.02", on_violation="quarantine", glitch_terminal=False)
     run.step(300)
     found = run.violations()
     assert found
@@ -58,10 +58,12 @@ def test_quarantine_keeps_violating_episode_tail_out(make_run: Callable[..., Run
     assert stored >= len({v.frame for v in found})
 
 
+@pytest.mark.parametrize("policy", ["quarantine", "rollback"])
 def test_glitch_terminal_stores_the_glitch_as_a_dead_end(make_run: Callable[..., Run],
-                                                         tmp_path: Path) -> None:
-    run = hopper(make_run, tmp_path, "0.02", on_violation="quarantine", glitch_terminal=True)
+                                                         tmp_path: Path, policy: str) -> None:
+    run = hopper(make_run, tmp_path, "0.02", on_violation=policy, glitch_terminal=True)
     run.step(300)
+    assert run.frame == 300  # a rolled-back glitch's frame is taken by its dead end
     first = {}
     for v in run.violations():
         first[v.episode] = min(v.frame, first.get(v.episode, v.frame))
