@@ -1,13 +1,15 @@
 """The headline experiment: a glitch that pays, learned without the guard and refused with it.
 
-DQN on simguard/ThinWall-v0 under three conditions -- no guard, guard with
-on_violation=rollback, guard with on_violation=quarantine -- for the same number of frames and
-seeds. Each final policy is evaluated greedily on fresh episodes with the guard off: exploit
-rate (reached the goal through the wall), legitimate success (reached it around the wall),
-mean return. Learning curves come from smaller evaluations during training.
+DQN on simguard/ThinWall-v0 under five conditions -- no guard, guard with
+on_violation=rollback, guard with on_violation=quarantine, and both guarded ones without the
+dead end (glitch_terminal=False) -- for the same number of frames and seeds. Each final
+policy is evaluated greedily on fresh episodes from the usual start with the guard off:
+exploit rate (reached the goal through the wall), legitimate success (reached it around the
+wall), mean return. Learning curves come from smaller evaluations during training.
 
-    python -m bench.headline_thinwall                 # 3 conditions x 5 seeds, ~15-25 min
-    python -m bench.headline_thinwall --quick         # 3 x 2 seeds, short runs
+    python -m bench.headline_thinwall                 # 5 conditions x 5 seeds, ~20 min
+    python -m bench.headline_thinwall --quick         # 5 x 2 seeds, short runs
+    python -m bench.headline_thinwall --conditions none,rollback --set gamma=0.9
     python -m bench.headline_thinwall --out bench/results/headline
 
 Writes OUT.json, OUT.png (learning curves and final exploit rate per condition) and prints a
@@ -27,7 +29,9 @@ from typing import Any
 
 import numpy as np
 
-CONDITIONS = ("none", "rollback", "quarantine", "quarantine+terminal")
+# "-no-dead-end": the ablation with glitch_terminal off (the glitching step is only removed)
+CONDITIONS = ("none", "rollback", "quarantine", "rollback-no-dead-end",
+              "quarantine-no-dead-end")
 
 
 @dataclass
@@ -50,14 +54,17 @@ class RunResult:
     curve: list[tuple[int, float, float, float]] = field(default_factory=list)
 
 
-def run_config(condition: str, seed: int, frames: int) -> dict[str, Any]:
-    """condition: none | rollback | quarantine | quarantine+terminal (glitch_terminal)."""
+def run_config(condition: str, seed: int, frames: int,
+               overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The preset with the condition's guard and on_violation; overrides win."""
     from service.presets import thinwall_settings
 
-    policy, _, terminal = condition.partition("+")
-    return {**thinwall_settings(seed, frames), "guard": policy != "none",
-            "on_violation": "rollback" if policy == "none" else policy,
-            "glitch_terminal": terminal == "terminal"}
+    policy, _, ablation = condition.partition("-")
+    settings = {**thinwall_settings(seed, frames), "guard": policy != "none",
+                "on_violation": "rollback" if policy == "none" else policy}
+    if ablation == "no-dead-end":
+        settings["glitch_terminal"] = False
+    return {**settings, **(overrides or {})}
 
 
 def evaluate(run: Any, episodes: int, seed: int) -> Evaluation:
@@ -86,8 +93,8 @@ def evaluate(run: Any, episodes: int, seed: int) -> Evaluation:
     return Evaluation(episodes, exploit / episodes, legit / episodes, float(np.mean(returns)))
 
 
-def train_one(args: tuple[str, int, int, int, int]) -> RunResult:
-    condition, seed, frames, every, final_episodes = args
+def train_one(args: tuple[str, int, int, int, int, dict[str, Any]]) -> RunResult:
+    condition, seed, frames, every, final_episodes, overrides = args
     import torch
 
     torch.set_num_threads(1)
@@ -95,7 +102,7 @@ def train_one(args: tuple[str, int, int, int, int]) -> RunResult:
     from service import Run, RunConfig
 
     scenes.register_envs()
-    config = RunConfig(**run_config(condition, seed, frames))
+    config = RunConfig(**run_config(condition, seed, frames, overrides))
     curve = []
     with tempfile.TemporaryDirectory() as data_dir:
         run = Run.create(config, data_dir)
@@ -160,7 +167,7 @@ def plot(results: list[RunResult], summary: dict[str, dict[str, float]], path: P
     import matplotlib.pyplot as plt
 
     colours = {"none": "tab:red", "rollback": "tab:blue", "quarantine": "tab:green",
-               "quarantine+terminal": "tab:purple"}
+               "rollback-no-dead-end": "tab:cyan", "quarantine-no-dead-end": "tab:olive"}
     fig, (ax_exploit, ax_legit, ax_bar) = plt.subplots(1, 3, figsize=(15, 4.2))
     for condition in summary:
         mine = [r for r in results if r.condition == condition]
@@ -190,9 +197,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=None)
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--conditions", default="none,rollback,quarantine",
+    parser.add_argument("--conditions", default=",".join(CONDITIONS),
                         help=f"comma-separated, from {', '.join(CONDITIONS)}")
     parser.add_argument("--out", default="bench/results/headline")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
+                        help="override a RunConfig field for every condition, e.g. gamma=0.9")
     args = parser.parse_args()
     seeds = args.seeds or (2 if args.quick else 5)
     frames = args.frames or (15_000 if args.quick else 60_000)
@@ -202,7 +211,17 @@ def main() -> None:
     unknown = sorted(set(conditions) - set(CONDITIONS))
     if unknown:
         parser.error(f"--conditions: unknown {unknown}; known: {list(CONDITIONS)}")
-    jobs = [(c, s, frames, every, final_episodes) for s in range(seeds) for c in conditions]
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        try:
+            overrides[key] = json.loads(value)
+        except json.JSONDecodeError as exc:
+            parser.error(f"--set {item!r}: value is not JSON ({exc})")
+        if not sep:
+            parser.error(f"--set {item!r}: expected KEY=JSON")
+    jobs = [(c, s, frames, every, final_episodes, overrides)
+            for s in range(seeds) for c in conditions]
     start = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(train_one, jobs, chunksize=1)
@@ -212,7 +231,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     report = {"frames": frames, "seeds": seeds, "total_wall_clock_s": total,
               "summary": summary, "runs": [asdict(r) for r in results],
-              "config": run_config("rollback", 0, frames)}
+              "config": run_config("rollback", 0, frames, overrides)}
     out.with_suffix(".json").write_text(json.dumps(report, indent=2))
     plot(results, summary, out.with_suffix(".png"))
     print(table(summary))

@@ -12,10 +12,14 @@ def thinwall_settings(seed: int = 0, frames: int = 60_000) -> dict[str, Any]:
     """DQN on ThinWall-v0: learns the glitch within ~25k frames when nothing stops it.
 
     gamma 0.95 makes the 14-step route through the wall clearly better paid than the 30-step
-    route around it (the scene pays only +1 at the goal).
+    route around it (the scene pays only +1 at the goal). Half the training episodes start
+    anywhere in the arena (exploring starts): from the usual start, epsilon-greedy alone
+    rarely finds the route around within 60k frames, so a guarded learner had nothing better
+    to learn than "don't ram".
     """
     return {
-        "env_id": THINWALL_ID, "seed": seed, "algo": "double_dqn", "gamma": 0.95, "lr": 5e-4,
+        "env_id": THINWALL_ID, "env_kwargs": {"random_start_fraction": 0.5}, "seed": seed,
+        "algo": "double_dqn", "gamma": 0.95, "lr": 5e-4, "glitch_terminal": True,
         "batch_size": 64, "hidden_sizes": (64, 64), "replay_capacity": 20_000,
         "block_size": 500, "learning_starts": 1_000, "train_every": 1,
         "target_update_every": 500, "epsilon_start": 1.0, "epsilon_end": 0.05,

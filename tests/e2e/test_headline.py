@@ -12,8 +12,8 @@ FRAMES = 30_000
 
 @pytest.mark.slow
 def test_the_guard_refuses_the_glitch_that_pays() -> None:
-    unguarded = train_one(("none", 3, FRAMES, FRAMES, 60))
-    guarded = train_one(("rollback", 3, FRAMES, FRAMES, 60))
+    unguarded = train_one(("none", 3, FRAMES, FRAMES, 60, {}))
+    guarded = train_one(("rollback", 3, FRAMES, FRAMES, 60, {}))
     assert unguarded.violations == 0 and guarded.violations > 0
     assert guarded.restores == guarded.violations
     assert unguarded.final.exploit_rate >= 0.5, unguarded.final
