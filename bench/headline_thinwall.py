@@ -183,10 +183,15 @@ def plot(results: list[RunResult], summary: dict[str, dict[str, float]], path: P
                  ylim=(-0.02, 1.02))
     ax_exploit.legend()
     names = list(summary)
-    ax_bar.bar(names, [summary[n]["exploit_rate"] for n in names],
-               color=[colours[n] for n in names])
+    at = np.arange(len(names))
+    ax_bar.bar(at - 0.2, [summary[n]["exploit_rate"] for n in names], 0.4,
+               color=[colours[n] for n in names], label="exploit (through)")
+    ax_bar.bar(at + 0.2, [summary[n]["legit_rate"] for n in names], 0.4, fill=False,
+               edgecolor=[colours[n] for n in names], hatch="//", label="legitimate (around)")
+    ax_bar.set_xticks(at, [n.replace("-no-", "\nno ") for n in names], fontsize=8)
     episodes = results[0].final.episodes
-    ax_bar.set(title=f"final exploit rate, {episodes} episodes, guard off", ylim=(0, 1))
+    ax_bar.set(title=f"final policies, {episodes} episodes, guard off", ylim=(0, 1.05))
+    ax_bar.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -200,9 +205,16 @@ def main() -> None:
     parser.add_argument("--conditions", default=",".join(CONDITIONS),
                         help=f"comma-separated, from {', '.join(CONDITIONS)}")
     parser.add_argument("--out", default="bench/results/headline")
+    parser.add_argument("--replot", metavar="JSON", help="redraw OUT.png from a result file")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
                         help="override a RunConfig field for every condition, e.g. gamma=0.9")
     args = parser.parse_args()
+    if args.replot:
+        report = json.loads(Path(args.replot).read_text())
+        runs = [RunResult(**{**r, "final": Evaluation(**r["final"])}) for r in report["runs"]]
+        plot(runs, report["summary"], Path(args.replot).with_suffix(".png"))
+        print(table(report["summary"]))
+        return
     seeds = args.seeds or (2 if args.quick else 5)
     frames = args.frames or (15_000 if args.quick else 60_000)
     every = max(frames // 12, 1000)
