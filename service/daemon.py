@@ -76,14 +76,24 @@ class Daemon:
             handles = list(self.workers.items())
         for _, h in handles:
             self._send(h, {"op": "shutdown"})
-        for run_id, h in handles:
-            h.process.join(self.settings.stop_timeout_s)
-            if h.process.is_alive():
-                log.error("run %s did not stop within %.0f s: killed", run_id,
-                          self.settings.stop_timeout_s)
+        timeout = self.settings.stop_timeout_s
+        if self._thread.is_alive():
+            # Only the supervising thread waits on workers: a second waiter on the same child
+            # gets ECHILD, which multiprocessing reads as "still running".
+            self._thread.join(timeout)
+            with self.lock:
+                stuck = list(self.workers.items())
+            for run_id, h in stuck:
+                log.error("run %s did not stop within %.0f s: killed", run_id, timeout)
                 h.process.kill()
-                h.process.join()
-        self._thread.join(5.0)
+            self._thread.join(5.0)
+        else:
+            for run_id, h in handles:
+                h.process.join(timeout)
+                if h.process.is_alive():
+                    log.error("run %s did not stop within %.0f s: killed", run_id, timeout)
+                    h.process.kill()
+                    h.process.join()
         self.registry.close()
 
     # --- requests -------------------------------------------------------------------------

@@ -9,6 +9,8 @@ import os
 import shutil
 import signal
 import sqlite3
+import subprocess
+import sys
 from pathlib import Path
 
 import httpx
@@ -68,8 +70,7 @@ def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
         wait_for(lambda: httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json()["frame"]
                  > cps[-1][0] + 100, timeout=60)
     finally:
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(60) == 0
+        _stop_cleanly(proc)
     # SIGTERM: the run checkpointed where it stopped and is still marked to resume
     newest = _checkpoints(data, ids[0])[-1][0]
     with sqlite3.connect(data / "daemon.db") as db:
@@ -77,6 +78,14 @@ def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
                                    (ids[0],)).fetchone()
     assert state == "running"
     assert newest == json.loads(status)["frame"] > cps[-1][0] + 100
+
+
+def _stop_cleanly(proc: subprocess.Popen[bytes]) -> None:
+    """SIGTERM: exit 0, and no worker reported as stuck (each stops at its next step)."""
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0
+    assert b"did not stop" not in out, out.decode()[-2000:]
 
 
 def _cmdline(p: Path) -> bytes:
@@ -91,11 +100,29 @@ def test_resume_on_start_can_be_turned_off(tmp_path: Path) -> None:
     api = f"http://127.0.0.1:{port}/api/v1"
     proc = start_daemon(data, port)
     run_id = httpx.post(f"{api}/runs", json=tiny_run(), timeout=30).json()["id"]
-    proc.send_signal(signal.SIGTERM)
-    assert proc.wait(60) == 0
+    wait_for(lambda: httpx.get(f"{api}/runs/{run_id}", timeout=5).json()["frame"] > 0,
+             timeout=60)
+    _stop_cleanly(proc)
     proc = start_daemon(data, port, env={"SIMGUARD_RESUME_ON_START": "false"})
     try:
         assert httpx.get(f"{api}/runs/{run_id}", timeout=5).json()["state"] == "stopped"
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(60)
+
+
+def test_sigterm_stops_the_default_run_cleanly(tmp_path: Path) -> None:
+    data, port = tmp_path / "data", free_port()
+    api = f"http://127.0.0.1:{port}/api/v1"
+    proc = start_daemon(data, port, argv=[
+        sys.executable, "-m", "service.serve_cli", "serve", "--host", "127.0.0.1", "--port",
+        str(port), "--data-dir", str(data)])
+    try:
+        run = wait_for(lambda: (r := httpx.get(f"{api}/runs", timeout=5).json()["runs"])
+                       and r[0]["frame"] > 2_000 and r[0], timeout=90)
+    finally:
+        _stop_cleanly(proc)
+    with sqlite3.connect(f"file:{data / 'simguard.db'}?mode=ro", uri=True) as db:
+        reason = db.execute("SELECT reason FROM checkpoints WHERE run_id=? ORDER BY frame DESC",
+                            (run["id"],)).fetchone()[0]
+    assert reason == "close"  # the worker checkpointed where it stopped, it was not killed
