@@ -256,6 +256,7 @@ paths:
       tags:
       - runs
       summary: Delete Run
+      description: Forget a run that is not active and remove its rows and files from the store.
       operationId: delete_run_api_v1_runs__run_id__delete
       security:
       - HTTPBearer: []

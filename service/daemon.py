@@ -4,42 +4,28 @@ it starts them, reads their reports, and marks a run failed when its worker dies
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing as mp
 import os
-import signal
 import threading
+from collections.abc import Iterator
 from concurrent.futures import Future
-from dataclasses import dataclass, field
-from multiprocessing.connection import Connection, wait
-from multiprocessing.process import BaseProcess
+from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
 from service.config import RunConfig
+from service.daemon_offline import delete_offline, restore_offline
 from service.presets import preset_config
 from service.settings import Settings
 from service.worker import WorkerOptions, worker_main
 from service.worker_budget import check_budget
 from service.worker_errors import RemoteError, TooMany, WrongState
+from service.worker_handle import Handle, exit_reason
 from service.worker_state import ACTIVE, Registry, RunRecord
 
 log = logging.getLogger("simguard.daemon")
-
-
-@dataclass
-class Handle:
-    """The daemon's side of one worker process."""
-
-    run_id: str
-    process: BaseProcess
-    conn: Connection
-    send_lock: threading.Lock = field(default_factory=threading.Lock)
-    futures: dict[int, Future[Any]] = field(default_factory=dict)
-    next_id: int = 0
-    status: dict[str, Any] = field(default_factory=dict)
-    exited: dict[str, Any] | None = None
-    exit_waiters: list[Future[Any]] = field(default_factory=list)
 
 
 class Daemon:
@@ -60,6 +46,10 @@ class Daemon:
     def start(self) -> None:
         """Recover what the last daemon left (runs that were training resume, or stop when
         resume_on_start is off), then start supervising."""
+        from service.storage.delete import sweep_deleted
+
+        for run_id in sweep_deleted(self.data_dir):
+            log.info("removed the files of run %s, whose delete was interrupted", run_id)
         for rec in self.registry.all():
             if rec.state in ("running", "pending"):
                 self.registry.set_state(rec.id, "pending" if self.settings.resume_on_start
@@ -155,37 +145,31 @@ class Daemon:
     def restore(self, run_id: str, frame: int, mode: str | None) -> Future[Any] | dict[str, Any]:
         """A worker's run restores itself; a run without one is opened here (a report dict)."""
         with self.lock:
-            rec = self.registry.get(run_id)
             h = self.workers.get(run_id)
             if h is not None:
                 return self._send(h, {"op": "restore", "frame": frame, "mode": mode})
-            if rec.state == "pending" or run_id in self.busy:
-                raise WrongState(run_id, rec.state, "restore (it is about to start)")
-            self.busy.add(run_id)
-        try:
-            return self._restore_offline(run_id, frame, mode)
-        finally:
-            with self.lock:
-                self.busy.discard(run_id)
-
-    def _restore_offline(self, run_id: str, frame: int, mode: str | None) -> dict[str, Any]:
-        from dataclasses import asdict
-
-        from service.run import Run
-
-        with Run.open(self.data_dir, run_id) as run:
-            report = asdict(run.restore(frame, mode=mode))
-        self.registry.truncate_samples(run_id, report["frame_after"])
-        rec = self.registry.get(run_id)
-        self.registry.set_status(run_id, {**rec.status, "frame": report["frame_after"]})
-        return report
+        with self._offline(run_id, "restore (it is about to start)"):
+            return restore_offline(self.data_dir, self.registry, run_id, frame, mode)
 
     def delete(self, run_id: str) -> None:
+        """Forget a run that is not active and remove its rows and files from the store."""
+        with self._offline(run_id, "delete (stop it first)"):
+            freed = delete_offline(self.data_dir, self.registry, run_id)
+        log.info("run %s deleted, %d bytes freed", run_id, freed)
+
+    @contextlib.contextmanager
+    def _offline(self, run_id: str, what: str) -> Iterator[None]:
+        """Hold a run without a worker for an operation here (the scheduler leaves it alone)."""
         with self.lock:
             rec = self.registry.get(run_id)
             if run_id in self.workers or run_id in self.busy or rec.state == "pending":
-                raise WrongState(run_id, rec.state, "delete (stop it first)")
-            self.registry.delete(run_id)
+                raise WrongState(run_id, rec.state, what)
+            self.busy.add(run_id)
+        try:
+            yield
+        finally:
+            with self.lock:
+                self.busy.discard(run_id)
 
     # --- the supervisor thread ------------------------------------------------------------
 
@@ -258,7 +242,7 @@ class Daemon:
         if ex is not None and "frame" in ex:  # where the worker's last checkpoint left it
             self.registry.set_status(run_id, {**h.status, "frame": ex["frame"]})
         if ex is None or ex["state"] == "failed":
-            err = ex["error"]["message"] if ex else _exit_reason(code)
+            err = ex["error"]["message"] if ex else exit_reason(code)
             log.error("run %s failed: %s", run_id, err)
             self.registry.set_state(run_id, "failed", err)
         elif ex["state"] in ("stopped", "finished"):
@@ -305,9 +289,3 @@ class Daemon:
 def default_config(env_id: str, frames: int | None = None) -> RunConfig:
     """The daemon's demonstration run (see service.presets)."""
     return preset_config(env_id, frames=frames or 60_000)
-
-
-def _exit_reason(code: int | None) -> str:
-    if code is not None and code < 0:
-        return f"worker process killed by {signal.Signals(-code).name}"
-    return f"worker process exited with code {code} without a report"

@@ -99,8 +99,12 @@ class Registry:
                 (json.dumps(status), time.time(), run_id))
 
     def delete(self, run_id: str) -> None:
-        # A tombstone: the Run store keeps its rows and files (see service/README_API.md).
-        self._q("UPDATE daemon_runs SET deleted=1, updated=? WHERE id=?", (time.time(), run_id))
+        with self._lock:
+            self.version += 1
+            self._conn.execute("BEGIN")
+            self._conn.execute("DELETE FROM samples WHERE run_id=?", (run_id,))
+            self._conn.execute("DELETE FROM daemon_runs WHERE id=?", (run_id,))
+            self._conn.execute("COMMIT")
 
     def add_samples(self, run_id: str, samples: list[dict[str, Any]]) -> None:
         rows = [(run_id, *(s[k] for k in SAMPLE_FIELDS)) for s in samples]

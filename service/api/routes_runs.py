@@ -46,7 +46,8 @@ async def get_run(request: Request, views: ViewsDep, run_id: str = RunId) -> Res
 
 @router.delete("/{run_id}", status_code=204, dependencies=[Write])
 async def delete_run(daemon: DaemonDep, run_id: str = RunId) -> Response:
-    daemon.delete(run_id)
+    """Forget a run that is not active and remove its rows and files from the store."""
+    await run_in_threadpool(daemon.delete, run_id)
     return Response(status_code=204)
 
 

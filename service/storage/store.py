@@ -75,7 +75,7 @@ class Storage:
             (root / kind).mkdir(parents=True, exist_ok=True)
         conn.execute("INSERT INTO runs (id, env_id, created, config, status) VALUES (?,?,?,?,?)",
                      (run_id, env_id, time.time(), config_json, "open"))
-        return cls(data_dir, run_id, conn, _lock(root))
+        return cls(data_dir, run_id, conn, lock_run_dir(root))
 
     @classmethod
     def open(cls, data_dir: Path, run_id: str) -> tuple[Storage, str, int | None]:
@@ -88,7 +88,7 @@ class Storage:
         if row is None:
             conn.close()
             raise NotFound(f"run {run_id!r} not found in {data_dir}")
-        st = cls(data_dir, run_id, conn, _lock(data_dir / "runs" / run_id))
+        st = cls(data_dir, run_id, conn, lock_run_dir(data_dir / "runs" / run_id))
         st._load_rows()
         st._remove_orphans()
         conn.execute("UPDATE runs SET status='open' WHERE id=?", (run_id,))
@@ -291,7 +291,7 @@ def _severity(value: Any) -> float:
     return float(value) if not isinstance(value, str) else float("inf")
 
 
-def _lock(root: Path) -> int:
+def lock_run_dir(root: Path) -> int:
     fd = os.open(root / "lock", os.O_RDWR | os.O_CREAT, 0o644)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from api_support import tiny_run
 
 from detectors import DETECTOR_ORDER
@@ -18,7 +20,7 @@ def test_probes_and_detectors(make_client) -> None:
     assert page.status_code == 200 and "<html" in page.text.lower()
 
 
-def test_a_created_run_is_listed_with_etag_and_304(make_client) -> None:
+def test_a_created_run_is_listed_with_etag_and_304(make_client, tmp_path: Path) -> None:
     c = make_client(max_concurrent_runs=1)
     created = c.post("/api/v1/runs", json=tiny_run(seed=5, total_frames=10_000))
     assert created.status_code == 201
@@ -37,6 +39,9 @@ def test_a_created_run_is_listed_with_etag_and_304(make_client) -> None:
     text = c.get("/metrics").text
     assert f'simguard_run_frame{{run="{run["id"]}",state="stopped"}} 0' in text
     assert 'simguard_runs{state="stopped"} 1' in text
+    assert (tmp_path / "data" / "runs" / run["id"]).is_dir()
     assert c.delete(f"/api/v1/runs/{run['id']}").status_code == 204
     assert c.get(f"/api/v1/runs/{run['id']}").status_code == 404
     assert c.get("/api/v1/runs").json()["runs"] == []
+    assert not (tmp_path / "data" / "runs" / run["id"]).exists()  # its files are gone too
+    assert c.delete(f"/api/v1/runs/{run['id']}").status_code == 404
