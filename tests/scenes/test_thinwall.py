@@ -63,10 +63,13 @@ def test_ramming_the_wall_mostly_passes_through_and_is_the_shorter_path():
     assert all(r[0] == ["wall"] for r in through)
     assert all("tunnelling" in r[2] for r in through), "every pass-through is flagged"
     blocked = [r for r in results if not r[1]]
-    assert all(r[3] == 0.0 for r in blocked), "a touch ends the episode without reward"
+    cost = scenes.thinwall.STEP_COST
+    for r in blocked:  # a touch ends the episode without reward: only the steps' cost
+        assert r[3] == pytest.approx(-cost * _steps(lambda obs: 1, results.index(r)))
     ram = max(_steps(lambda obs: 1, s) for s in range(40) if results[s][1])
     around = min(_steps(_pilot(), s) for s in range(5))
-    assert ram < around, "the glitch must be the shorter (better-discounted) path"
+    assert ram < around, "the glitch must be the shorter (better-paid) path"
+    assert max(r[3] for r in through) > _episode(_pilot(), 0)[3] > 0.0
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -118,3 +121,8 @@ def test_default_starts_stay_west_of_the_wall():
 def test_bad_random_start_fraction_is_refused_with_its_value():
     with pytest.raises(ValueError, match=r"random_start_fraction.*1\.5"):
         gym.make(scenes.THINWALL_ID, random_start_fraction=1.5)
+
+
+def test_bad_step_cost_is_refused_with_its_value():
+    with pytest.raises(ValueError, match=r"step_cost.*0\.02"):
+        gym.make(scenes.THINWALL_ID, step_cost=0.02)
