@@ -30,7 +30,7 @@ from service.resume import resume
 from service.state import Counters, Generators, digest
 from service.storage import Commit, Storage
 from service.storage.retention import enforce_retention
-from service.views import StoredViolation, read_restores, read_violations
+from service.views import Progress, StoredViolation, read_restores, read_violations
 
 
 class Run:
@@ -278,6 +278,19 @@ class Run:
         report = apply_plan(self, plan, reason, pending, t0)
         self.session_restores += 1
         return report
+
+    def progress(self) -> Progress:
+        r, c = self.replay, self.counters
+        window = (int(r.export(r.start, r.start + 1)["frame"][0]),
+                  int(r.export(r.added - 1, r.added)["frame"][0])) if r.size else None
+        return Progress(self.frame, max(c.episode + 1, 0), self.learner.updates,
+                        self.last_return, self.last_loss, self.learner.epsilon(c.epsilon_step),
+                        window, r.size, r.capacity, self.episode_ended)
+
+    @property
+    def episode_ended(self) -> bool:
+        """The newest step ended its episode (or none has begun): the next step resets."""
+        return self.episode.needs_reset
 
     def violations(self) -> list[StoredViolation]:
         return read_violations(self.storage.conn, self.id)

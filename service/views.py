@@ -1,4 +1,4 @@
-"""Read-side records of a run for the API: stored violations and restores."""
+"""Read-side records of a run: its progress, stored violations and restores."""
 
 from __future__ import annotations
 
@@ -11,6 +11,22 @@ from detectors import Violation
 from service.errors import NotFound
 from service.restore.apply import RestoreReport
 from service.storage.store import DB_NAME
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where a run stands now, as a supervisor reports it."""
+
+    frame: int
+    episodes: int
+    updates: int
+    last_return: float | None  # of the newest finished episode
+    loss: float | None
+    epsilon: float
+    replay_window: tuple[int, int] | None  # oldest and newest frame held
+    replay_size: int
+    replay_capacity: int
+    episode_ended: bool  # the newest step ended its episode (or began none yet)
 
 
 @dataclass(frozen=True)

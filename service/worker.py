@@ -69,29 +69,23 @@ class Worker:
         self.resumed_from = self.run.frame
 
     def status(self) -> dict[str, Any]:
-        run = self.run
-        replay = run.replay
-        window = None
-        if replay.size:
-            window = [int(replay.export(replay.start, replay.start + 1)["frame"][0]),
-                      int(replay.export(replay.added - 1, replay.added)["frame"][0])]
+        now = self.run.progress()
         return {
-            "frame": run.frame, "episodes": max(run.counters.episode + 1, 0),
-            "updates": run.learner.updates, "last_return": run.last_return,
+            "frame": now.frame, "episodes": now.episodes, "updates": now.updates,
+            "last_return": now.last_return,
             "mean_return": sum(self.returns) / len(self.returns) if self.returns else None,
-            "loss": run.last_loss, "epsilon": run.learner.epsilon(run.counters.epsilon_step),
-            "fps": self.fps, "replay_window": window, "replay_size": replay.size,
-            "replay_capacity": replay.capacity, "resumed_from": self.resumed_from,
-            "paused": self.paused, "pid": os.getpid()}
+            "loss": now.loss, "epsilon": now.epsilon, "fps": self.fps,
+            "replay_window": list(now.replay_window) if now.replay_window else None,
+            "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
+            "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid()}
 
     def send_status(self) -> None:
-        run = self.run
+        now = self.run.progress()
         self.samples.append({
-            "frame": run.frame, "episode": max(run.counters.episode, 0),
+            "frame": now.frame, "episode": max(now.episodes - 1, 0),
             "episode_return": (sum(self.interval_returns) / len(self.interval_returns)
                                if self.interval_returns else None),
-            "loss": run.last_loss, "epsilon": run.learner.epsilon(run.counters.epsilon_step),
-            "fps": self.fps, "t": time.time()})
+            "loss": now.loss, "epsilon": now.epsilon, "fps": self.fps, "t": time.time()})
         self.interval_returns = []
         self.conn.send({"type": "status", "status": self.status(), "samples": self.samples})
         self.samples = []
@@ -157,7 +151,7 @@ class Worker:
             self.collected += 1
             if run.session_restores != restores:
                 self.after_restore()
-            elif run.episode.needs_reset and run.last_return is not None:
+            elif run.episode_ended and run.last_return is not None:
                 # needs_reset right after a step means this step ended the episode
                 self.returns.append(run.last_return)
                 self.interval_returns.append(run.last_return)

@@ -125,3 +125,17 @@ def test_humanoid_trains_with_a_branching_head(make_run: Callable[..., Run]) -> 
     assert run.learner.updates > 0
     assert run.frame == 120 or run.restores()  # a rollback moves the frame back
     assert run.guard is not None
+
+
+def test_progress_reports_the_state_now(make_run: Callable[..., Run]) -> None:
+    run = make_run(replay_capacity=400, block_size=100)
+    first = run.progress()
+    assert (first.frame, first.replay_window, first.replay_size) == (0, None, 0)
+    assert first.episode_ended and first.epsilon == 1.0
+    run.step(650)
+    now = run.progress()
+    held = run.replay_frames()
+    assert now.frame == 650 and now.replay_size == len(held) == 400 == now.replay_capacity
+    assert now.replay_window == (held[0], held[-1]) == (250, 649)
+    assert now.updates > 0 and now.loss is not None and 0.0 < now.epsilon < 1.0
+    assert now.episodes >= 2 and now.last_return is not None  # CartPole episodes are short
