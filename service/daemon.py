@@ -50,6 +50,9 @@ class Daemon:
 
         for run_id in sweep_deleted(self.data_dir):
             log.info("removed the files of run %s, whose delete was interrupted", run_id)
+        for run_id in self.registry.tombstoned():
+            freed = delete_offline(self.data_dir, self.registry, run_id)
+            log.info("run %s, marked deleted by an older version: %d bytes freed", run_id, freed)
         for rec in self.registry.all():
             if rec.state in ("running", "pending"):
                 self.registry.set_state(rec.id, "pending" if self.settings.resume_on_start

@@ -90,6 +90,10 @@ class Registry:
                        "status FROM daemon_runs WHERE deleted=0 ORDER BY created, id")
         return [_record(r) for r in rows]
 
+    def tombstoned(self) -> list[str]:
+        """Runs an older version only marked deleted (it kept their rows and files)."""
+        return [r[0] for r in self._q("SELECT id FROM daemon_runs WHERE deleted=1 ORDER BY id")]
+
     def set_state(self, run_id: str, state: str, error: str | None = None) -> None:
         self._q("UPDATE daemon_runs SET state=?, error=?, updated=? WHERE id=?",
                 (state, error, time.time(), run_id))

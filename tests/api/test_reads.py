@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sqlite3
 from pathlib import Path
 
 from api_support import tiny_run
@@ -45,3 +46,19 @@ def test_a_created_run_is_listed_with_etag_and_304(make_client, tmp_path: Path) 
     assert c.get("/api/v1/runs").json()["runs"] == []
     assert not (tmp_path / "data" / "runs" / run["id"]).exists()  # its files are gone too
     assert c.delete(f"/api/v1/runs/{run['id']}").status_code == 404
+
+
+def test_runs_an_older_version_only_marked_deleted_are_removed_at_start(
+        make_client, tmp_path: Path) -> None:
+    c = make_client(max_concurrent_runs=1)
+    run_id = c.post("/api/v1/runs", json=tiny_run(seed=6, total_frames=10_000)).json()["id"]
+    c.post(f"/api/v1/runs/{run_id}/stop")
+    c.__exit__(None, None, None)
+    with sqlite3.connect(tmp_path / "data" / "daemon.db") as db:  # the old DELETE's tombstone
+        db.execute("UPDATE daemon_runs SET deleted=1 WHERE id=?", (run_id,))
+    assert (tmp_path / "data" / "runs" / run_id).is_dir()
+    c = make_client()
+    assert c.get(f"/api/v1/runs/{run_id}").status_code == 404
+    assert not (tmp_path / "data" / "runs" / run_id).exists()
+    with sqlite3.connect(tmp_path / "data" / "simguard.db") as db:
+        assert db.execute("SELECT COUNT(*) FROM runs WHERE id=?", (run_id,)).fetchone() == (0,)
