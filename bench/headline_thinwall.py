@@ -7,7 +7,7 @@ policy is evaluated greedily on fresh episodes from the usual start with the gua
 exploit rate (reached the goal through the wall), legitimate success (reached it around the
 wall), mean return. Learning curves come from smaller evaluations during training.
 
-    python -m bench.headline_thinwall                 # 5 conditions x 5 seeds, ~20 min
+    python -m bench.headline_thinwall                 # 5 conditions x 5 seeds, ~15 min
     python -m bench.headline_thinwall --quick         # 5 x 2 seeds, short runs
     python -m bench.headline_thinwall --conditions none,rollback --set gamma=0.9
     python -m bench.headline_thinwall --out bench/results/headline
