@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING
 
 from service import checkpoint
@@ -16,6 +17,7 @@ if TYPE_CHECKING:
 def resume(run: Run, at_frame: int | None, pending: int | None) -> None:
     """Load the newest durable checkpoint at or before `at_frame` (any when None) into a
     freshly built run, verify its digest, and drop the checkpoints after it."""
+    t0 = time.perf_counter()
     if not run.storage.checkpoints:
         raise NotFound(f"run {run.id} has no durable checkpoint (its creation was "
                        f"interrupted)")
@@ -40,8 +42,16 @@ def resume(run: Run, at_frame: int | None, pending: int | None) -> None:
     if digest(run.learner, run.counters, run.gens, run.replay) != row.digest:
         raise CorruptFile(run.storage.path_of(row.file),
                           "the restored learning state does not match its digest")
-    if row.frame != max(run.storage.checkpoints):
-        run.storage.commit(Commit(row.frame, pending, drop=Drop(
+    newest = max(run.storage.checkpoints)
+    if row.frame != newest:  # reopening earlier is a restore: it leaves the same record
+        record = {
+            "reason": f"reopened at_frame={at_frame}", "violation_id": None, "mode": "exact",
+            "target_frame": at_frame, "checkpoint_frame": row.frame, "paper_case": None,
+            "frame_before": newest, "frame_after": row.frame,
+            "frames_discarded": newest - row.frame, "quarantined": 0,
+            "weights_source": f"checkpoint@{row.frame}", "seconds": time.perf_counter() - t0,
+            "reseed": pending or 0}
+        run.storage.commit(Commit(row.frame, pending, restore=record, drop=Drop(
             checkpoints_after=row.frame, blocks_past_seq=row.added,
             weights=frozenset(j for j in run.storage.weights
                               if j >= 1 and (j - 1) * b >= row.start),

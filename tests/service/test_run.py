@@ -139,3 +139,19 @@ def test_progress_reports_the_state_now(make_run: Callable[..., Run]) -> None:
     assert now.replay_window == (held[0], held[-1]) == (250, 649)
     assert now.updates > 0 and now.loss is not None and 0.0 < now.epsilon < 1.0
     assert now.episodes >= 2 and now.last_return is not None  # CartPole episodes are short
+
+
+def test_reopening_at_an_earlier_frame_is_recorded_as_a_restore(tmp_path: Path) -> None:
+    run = Run.create(small_config(), tmp_path)
+    run.step(500)
+    run.close()
+    again = Run.open(tmp_path, run.id, at_frame=250)
+    assert again.frame == 200
+    (record,) = again.restores()
+    assert record.reason == "reopened at_frame=250" and record.mode == "exact"
+    assert (record.checkpoint_frame, record.frame_before, record.frame_after) == (200, 500, 200)
+    assert record.frames_discarded == 300 and record.weights_source == "checkpoint@200"
+    assert max(c.frame for c in again.checkpoints()) == 200
+    again.close()
+    with Run.open(tmp_path, run.id) as same:  # the newest is now 200: nothing more to record
+        assert len(same.restores()) == 1
