@@ -174,7 +174,16 @@ class ReplayMemory:
         self._block_hashes = {j: v for j, v in self._block_hashes.items() if j * b <= added}
 
     def frames(self) -> NDArray[np.int64]:
-        return self.export(self.start, self.added)["frame"]
+        fr = self._data["frame"]
+        return np.concatenate([fr[s0:s1] for s0, s1, _ in self._segments(self.start, self.added)]
+                              or [fr[:0]])
+
+    def frame_window(self) -> tuple[int, int] | None:
+        """Frames of the oldest and newest transitions held, None when empty."""
+        if not self.size:
+            return None
+        fr = self._data["frame"]
+        return int(fr[self.start % self.capacity]), int(fr[(self.added - 1) % self.capacity])
 
     def hash_into(self, h: hashlib._Hash, cached: bool = True) -> None:
         """Feed the held transitions into h, oldest first: the extent, then one SHA-256 per

@@ -183,7 +183,7 @@ class Run:
         if policy == "rollback":
             self.restore(t.frame, reason="violation", pending=(t,))
             if dead_end is not None and self.frame == t.frame:  # restored to just before it
-                self._store(dead_end)
+                self._store(dead_end, finite=True)
                 self.counters.frame += 1
                 self._train_and_commit()
             return True
@@ -192,7 +192,7 @@ class Run:
             names = ",".join(v.detector for v in t.violations)
             self._quarantine.append((t.frame, t.episode, names, quarantine_blob(t)))
             if dead_end is not None:
-                self._store(dead_end)
+                self._store(dead_end, finite=True)
         else:
             self._store(t)
         return False
@@ -281,11 +281,9 @@ class Run:
 
     def progress(self) -> Progress:
         r, c = self.replay, self.counters
-        window = (int(r.export(r.start, r.start + 1)["frame"][0]),
-                  int(r.export(r.added - 1, r.added)["frame"][0])) if r.size else None
         return Progress(self.frame, max(c.episode + 1, 0), self.learner.updates,
                         self.last_return, self.last_loss, self.learner.epsilon(c.epsilon_step),
-                        window, r.size, r.capacity, self.episode_ended)
+                        r.frame_window(), r.size, r.capacity, self.episode_ended)
 
     @property
     def episode_ended(self) -> bool:

@@ -13,10 +13,13 @@ from collections import deque
 from dataclasses import asdict, dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from service.errors import Conflict
 from service.worker_errors import describe
+
+if TYPE_CHECKING:
+    from service.views import Progress
 
 PR_SET_PDEATHSIG = 1
 OPEN_RETRY_S = 15.0  # a killed predecessor may hold the run's lock for a moment
@@ -68,8 +71,7 @@ class Worker:
                 time.sleep(0.2)
         self.resumed_from = self.run.frame
 
-    def status(self) -> dict[str, Any]:
-        now = self.run.progress()
+    def status(self, now: Progress) -> dict[str, Any]:
         return {
             "frame": now.frame, "episodes": now.episodes, "updates": now.updates,
             "last_return": now.last_return,
@@ -87,7 +89,7 @@ class Worker:
                                if self.interval_returns else None),
             "loss": now.loss, "epsilon": now.epsilon, "fps": self.fps, "t": time.time()})
         self.interval_returns = []
-        self.conn.send({"type": "status", "status": self.status(), "samples": self.samples})
+        self.conn.send({"type": "status", "status": self.status(now), "samples": self.samples})
         self.samples = []
 
     def handle(self, msg: dict[str, Any]) -> None:
