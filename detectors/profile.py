@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -92,9 +92,6 @@ class Profile:
     def load(cls, path: str | Path) -> Profile:
         path = Path(path)
         return cls.from_json(path.read_text(), origin=str(path))
-
-    def with_changes(self, **changes: Any) -> Profile:
-        return replace(self, **changes)
 
 
 def profile_file_name(env_id: str) -> str:

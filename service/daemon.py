@@ -17,6 +17,7 @@ from typing import Any
 
 from service.config import RunConfig
 from service.daemon_offline import delete_offline, restore_offline
+from service.errors import Conflict
 from service.presets import preset_config
 from service.settings import Settings
 from service.worker import WorkerOptions, worker_main
@@ -51,7 +52,11 @@ class Daemon:
         for run_id in sweep_deleted(self.data_dir):
             log.info("removed the files of run %s, whose delete was interrupted", run_id)
         for run_id in self.registry.tombstoned():
-            freed = delete_offline(self.data_dir, self.registry, run_id)
+            try:
+                freed = delete_offline(self.data_dir, self.registry, run_id)
+            except Conflict as exc:  # open in another process: it stays hidden, next start
+                log.warning("run %s, marked deleted by an older version, kept: %s", run_id, exc)
+                continue
             log.info("run %s, marked deleted by an older version: %d bytes freed", run_id, freed)
         for rec in self.registry.all():
             if rec.state in ("running", "pending"):
