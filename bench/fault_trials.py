@@ -3,6 +3,7 @@ the guard reported in the window after it (bench/faults.py injects)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -28,12 +29,13 @@ class Trial:
     first: dict[str, Any] | None  # violations[0] of the first flagged step of the window
     clean_steps: int  # steps before the fault, all of them labelled clean
     clean_flags: list[dict[str, Any]]  # violations found on those (false positives)
+    base_expected: str = ""  # the injector's expected detector for `kind` ("": EXPECTED's)
 
     @property
     def expected(self) -> str:
-        if self.kind == "kick" and self.details["diverged"]:
+        if self.kind.startswith("kick") and self.details["diverged"]:
             return "instability"  # the kick blew the integrator up within the step
-        return EXPECTED[self.kind]
+        return self.base_expected or EXPECTED[self.kind]
 
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "expected": self.expected, "detected": self.detected,
@@ -65,14 +67,20 @@ def _guard_view(guard: Any, before: Any, seen: Any) -> dict[str, float]:
 
 
 def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[int],
-               scale: float = 1.0, config: Any = None) -> list[Trial]:
+               scale: float = 1.0, config: Any = None,
+               make_env: Callable[[], gym.Env] | None = None,
+               injector_type: type[FaultInjector] = FaultInjector) -> list[Trial]:
     """`trials` random-action episodes of `env_id`, each with one `kind` fault at a random step
-    in [2, max_steps] that is not the first step after a reset."""
+    in [2, max_steps] that is not the first step after a reset. `make_env` builds the env
+    (default `gym.make(env_id)`); `injector_type` is the FaultInjector (sub)class to inject with.
+
+    The injector is installed after the guard, so that its split step runs through the guard's
+    own `_step_mujoco_simulation` (which meters actuator work per substep)."""
     from detectors import PhysicsGuard  # the library under test; imported where it is used
 
-    env = gym.make(env_id)
-    injector = FaultInjector(env)
+    env = make_env() if make_env is not None else gym.make(env_id)
     guard = PhysicsGuard(env, config)
+    injector = injector_type(env)
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low, env.action_space.high
     out = []
@@ -114,6 +122,7 @@ def run_trials(env_id: str, kind: str, trials: int, max_steps: int, seed: list[i
         inj = injector.last
         assert inj.kind == kind
         out.append(Trial(env_id, kind, scale, steps, since_reset, inj.substep, inj.n_frames,
-                         inj.details, window, first, steps - 1, flags))
+                         inj.details, window, first, steps - 1, flags,
+                         injector.expected.get(kind, "")))
     guard.close()
     return out

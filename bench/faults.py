@@ -2,7 +2,10 @@
 
 `FaultInjector` replaces `_step_mujoco_simulation` on one env instance (never on the class):
 armed with a fault kind, the next env step runs j substeps, injects, then the remaining
-n_frames - j substeps, exactly as gymnasium's MujocoEnv would otherwise have stepped.
+n_frames - j substeps. It never calls `mj_step` itself: it calls the `_step_mujoco_simulation`
+that was installed when it was built (gymnasium's, or a wrapper's such as the guard's, which
+meters actuator work per substep), so build it AFTER `PhysicsGuard(env)`: the guard then sees
+both halves of the split step, and an unarmed injector is exactly the step it replaced.
 
 Magnitudes come from the model's geometry and mass, never from the detectors' thresholds:
 - teleport: the robot's root is moved down so that its lowest collidable point ends
@@ -21,6 +24,7 @@ Magnitudes come from the model's geometry and mass, never from the detectors' th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -216,7 +220,16 @@ class Injection:
 
 
 class FaultInjector:
-    """Owns one MuJoCo env instance's substep loop; inject with `arm(kind)` before `step`."""
+    """Owns one MuJoCo env instance's substep loop; inject with `arm(kind)` before `step`.
+
+    Build it after every other wrapper of `_step_mujoco_simulation` (the guard's): it saves
+    the one installed at construction and runs the substeps through it, `inner(ctrl, j)`,
+    the fault, `inner(data.ctrl.copy(), n_frames - j)`; the current `data.ctrl` is passed on
+    so that a NaN-ctrl fault is not overwritten by the action.
+    """
+
+    kinds: tuple[str, ...] = KINDS
+    expected: dict[str, str] = EXPECTED
 
     def __init__(self, env: gym.Env) -> None:
         base = env.unwrapped
@@ -225,23 +238,45 @@ class FaultInjector:
         frame_skip = int(base.frame_skip)
         if frame_skip < 2:
             raise ValueError(f"faults go between substeps; frame_skip is {frame_skip}, need >= 2")
-        self.scales = ModelScales.from_model(self.model, frame_skip)
+        self.frame_skip = frame_skip
+        self.scales = self._scales(frame_skip)
         self._scratch = mujoco.MjData(self.model)
         self._pending: tuple[str, np.random.Generator, float] | None = None
         self.last: Injection | None = None
+        # The step function installed now (gymnasium's bound method, or a wrapper's instance
+        # attribute): both halves of a split step go through it.
+        self._inner: Callable[[Any, int], None] = base._step_mujoco_simulation
         # An instance attribute shadows the class method for this env only.
         base._step_mujoco_simulation = self._step_mujoco_simulation
+
+    def _scales(self, frame_skip: int) -> Any:
+        return ModelScales.from_model(self.model, frame_skip)
+
+    @property
+    def step_time(self) -> float:
+        return float(self.model.opt.timestep) * self.frame_skip
 
     def supports(self, kind: str) -> bool:
         return kind != "teleport" or self.scales.can_teleport
 
     def arm(self, kind: str, rng: np.random.Generator, scale: float = 1.0) -> None:
         """Inject `kind` in the next step; `scale` multiplies the kick's velocity change."""
-        if kind not in KINDS:
-            raise ValueError(f"unknown fault kind {kind!r}; known: {list(KINDS)}")
+        if kind not in self.kinds:
+            raise ValueError(f"unknown fault kind {kind!r}; known: {list(self.kinds)}")
         if not self.supports(kind):
             raise ValueError(f"fault {kind!r} is not meaningful for this model")
         self._pending = (kind, rng, scale)
+
+    def _inject(self, kind: str, rng: np.random.Generator, scale: float) -> dict[str, Any]:
+        """Change MjData between two substeps; returns what was done."""
+        m, d = self.model, self.data
+        if kind == "teleport":
+            return _teleport(m, d, rng, self.scales)
+        if kind == "kick":
+            return _kick(m, d, rng, self.scales, self._scratch, scale)
+        if kind == "nan_state":
+            return _nan_state(d, rng)
+        return _nan_ctrl(d, rng)
 
     def _aftermath(self, kind: str, details: dict[str, Any]) -> dict[str, Any]:
         """What is left of the fault when the env step ends, as the guard will see MjData."""
@@ -259,32 +294,24 @@ class FaultInjector:
 
     def _diverged(self, t_start: float) -> bool:
         """MuJoCo reset the state inside this step, or left it beyond its own bad bound."""
-        d, sc = self.data, self.scales
-        if abs(d.time - t_start - sc.step_time) > 1e-9:
+        d = self.data
+        if abs(d.time - t_start - self.step_time) > 1e-9:
             return True
         return not bool(np.all(np.abs(np.concatenate([d.qpos, d.qvel])) < MUJOCO_BAD))
 
     def _step_mujoco_simulation(self, ctrl: NDArray[np.float64], n_frames: int) -> None:
-        m, d = self.model, self.data
-        d.ctrl[:] = ctrl
-        t_start = float(d.time)
         if self._pending is None:
-            mujoco.mj_step(m, d, nstep=n_frames)
-        else:
-            kind, rng, scale = self._pending
-            self._pending = None
-            j = int(rng.integers(1, n_frames))
-            mujoco.mj_step(m, d, nstep=j)
-            t = float(d.time)
-            if kind == "teleport":
-                details = _teleport(m, d, rng, self.scales)
-            elif kind == "kick":
-                details = _kick(m, d, rng, self.scales, self._scratch, scale)
-            elif kind == "nan_state":
-                details = _nan_state(d, rng)
-            else:
-                details = _nan_ctrl(d, rng)
-            mujoco.mj_step(m, d, nstep=n_frames - j)
-            details.update(self._aftermath(kind, details), diverged=self._diverged(t_start))
-            self.last = Injection(kind, j, n_frames, t, details)
-        mujoco.mj_rnePostConstraint(m, d)
+            self._inner(ctrl, n_frames)
+            return
+        d = self.data
+        kind, rng, scale = self._pending
+        self._pending = None
+        t_start = float(d.time)
+        j = int(rng.integers(1, n_frames))
+        self._inner(ctrl, j)
+        t = float(d.time)
+        details = self._inject(kind, rng, scale)
+        # The current ctrl, not the action: a NaN-ctrl fault must reach the remaining substeps.
+        self._inner(d.ctrl.copy(), n_frames - j)
+        details.update(self._aftermath(kind, details), diverged=self._diverged(t_start))
+        self.last = Injection(kind, j, n_frames, t, details)

@@ -20,8 +20,9 @@ from detectors import PhysicsGuard
 def _run(env_id: str, steps: int, seed: int, fault: str | None = None,
          scale: float = 1.0) -> tuple[gym.Env, FaultInjector, dict[str, float]]:
     """`steps` random-action steps; the last one carries `fault`. Returns the env, injector and
-    what the last step changed (time before/after, energy before/after)."""
-    env = gym.make(env_id)
+    what the last step changed (time before/after, energy before/after). The injector is
+    installed after the guard, as the benchmark does, and the steps go through the guard."""
+    env = PhysicsGuard(gym.make(env_id))
     inj = FaultInjector(env)
     d, m = env.unwrapped.data, env.unwrapped.model
     rng = np.random.default_rng(seed)
@@ -64,6 +65,31 @@ def test_unarmed_injector_keeps_the_trajectory_bit_identical() -> None:
     assert np.array_equal(env.unwrapped.data.qvel, plain.unwrapped.data.qvel)
     # The replacement lives on the instance only.
     assert "_step_mujoco_simulation" not in vars(plain.unwrapped)
+
+
+def test_injector_runs_the_step_installed_before_it() -> None:
+    """A wrapper of `_step_mujoco_simulation` installed first (as the guard's is) sees every
+    substep of a split step, the NaN ctrl included, and mj_step is never called around it."""
+    env = gym.make("Hopper-v5")
+    base = env.unwrapped
+    seen: list[tuple[int, bool]] = []
+    inner = base._step_mujoco_simulation
+
+    def metered(ctrl: np.ndarray, n_frames: int) -> None:
+        seen.append((n_frames, bool(np.isnan(ctrl).any())))
+        inner(ctrl, n_frames)
+
+    base._step_mujoco_simulation = metered
+    inj = FaultInjector(env)
+    env.reset(seed=1)
+    env.step(np.zeros(3))
+    assert seen == [(4, False)]
+    seen.clear()
+    inj.arm("nan_ctrl", np.random.default_rng(2))
+    env.step(np.zeros(3))
+    assert inj.last is not None
+    j = inj.last.substep
+    assert seen == [(j, False), (4 - j, True)]
 
 
 def test_fault_goes_between_substeps() -> None:
