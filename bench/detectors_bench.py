@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import subprocess
 import sys
 import time
@@ -31,8 +30,9 @@ sys.path.insert(0, str(_HERE.parent))
 from bench.detectors_report import acceptance, print_table, summarise  # noqa: E402
 from bench.fault_trials import Trial, run_trials  # noqa: E402
 from bench.faults import KINDS, FaultInjector  # noqa: E402
+from bench.overhead import measure_overhead  # noqa: E402
 from bench.scenes import BlowupRun, WallShot, blowup_run, clean_run, thin_wall_suite  # noqa: E402
-from detectors import GuardConfig, PhysicsGuard, Profile, shipped_profile  # noqa: E402
+from detectors import GuardConfig, Profile, shipped_profile  # noqa: E402
 
 ENVS: tuple[str, ...] = (
     "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5", "HumanoidStandup-v5",
@@ -72,50 +72,9 @@ WALL_INTEGRATORS = ("Euler", "implicitfast")
 
 def overhead(env_id: str, blocks: int, block_steps: int, seed: list[int],
              config: GuardConfig | None = None) -> dict[str, Any]:
-    """Guard vs raw env.step time on the same actions and reset seeds, interleaved in blocks
-    (the order alternates per block so that drift hits both alike); median over blocks."""
-    raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id), config)
-    rng = np.random.default_rng(seed)
-    low, high = raw.action_space.low, raw.action_space.high
-    reset_seeds = [int(s) for s in rng.integers(2**31, size=blocks * block_steps + 1)]
-    used = {id(raw): 0, id(guarded): 0}
-    last_obs: dict[int, Any] = {}
-    for env in (raw, guarded):
-        last_obs[id(env)], _ = env.reset(seed=reset_seeds[0])
-    per_block: dict[str, list[float]] = {"raw": [], "guard": [], "raw_cpu": [], "guard_cpu": []}
-    identical = True
-    for b in range(blocks):
-        actions = rng.uniform(low, high, size=(block_steps, low.size))
-        order = (raw, guarded) if b % 2 == 0 else (guarded, raw)
-        for env in order:
-            wall = cpu = 0
-            for a in actions:
-                t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
-                obs, _, term, trunc, _ = env.step(a)
-                cpu += time.thread_time_ns() - c0
-                wall += time.perf_counter_ns() - t0
-                if term or trunc:
-                    used[id(env)] += 1
-                    obs, _ = env.reset(seed=reset_seeds[used[id(env)]])
-                last_obs[id(env)] = obs
-            name = "raw" if env is raw else "guard"
-            per_block[name].append(wall / block_steps / 1000.0)
-            per_block[name + "_cpu"].append(cpu / block_steps / 1000.0)
-        identical &= bool(np.array_equal(last_obs[id(raw)], last_obs[id(guarded)]))
-    r, g = np.array(per_block["raw"]), np.array(per_block["guard"])
-    return {"env": env_id, "blocks": blocks, "block_steps": block_steps,
-            "raw_us": float(np.median(r)), "guard_us": float(np.median(g)),
-            "overhead": float(np.median(g / r - 1.0)),
-            "overhead_p10_p90": [float(x) for x in np.percentile(g / r - 1.0, [10, 90])],
-            # Fastest block of each: what the code costs when it had the cores to itself.
-            "overhead_fastest_blocks": float(g.min() / r.min() - 1.0),
-            # CPU time of this thread: blind to time spent descheduled by other processes.
-            "overhead_cpu": float(np.median(np.array(per_block["guard_cpu"])
-                                            / np.array(per_block["raw_cpu"]) - 1.0)),
-            "raw_cpu_us": float(np.median(per_block["raw_cpu"])),
-            "trajectories_identical": identical,
-            # Other processes share these cores: a high load makes the numbers noisy.
-            "load_average_1min": os.getloadavg()[0]}
+    """Guard vs raw env.step time of one registered env (bench/overhead.py's method)."""
+    return measure_overhead(lambda: gym.make(env_id), blocks, block_steps, seed, config,
+                            label=env_id)
 
 
 def detectors_fingerprint() -> dict[str, Any]:
