@@ -10,13 +10,22 @@ from pydantic import ValidationError
 
 from service.errors import SimguardError
 from service.serve_cli import add_commands as add_serve_commands
-from service.train_cli import add_subcommands
+from service.train_cli import add_subcommands, name_list
 
 
 def _cmd_scan(args: argparse.Namespace) -> int:
+    from detectors import Profile
+    from service.guard_profile import detector_selection, read_profile_file
     from service.scan import scan
 
-    report = scan(args.env_id, args.steps, seed=args.seed, zero_actions=args.zero_actions)
+    profile = None
+    if args.profile is not None:
+        profile = Profile(**read_profile_file(args.profile, "--profile"))
+    detectors = None
+    if args.detectors is not None:
+        detectors = detector_selection(args.detectors, "--detectors")
+    report = scan(args.env_id, args.steps, seed=args.seed, zero_actions=args.zero_actions,
+                  profile=profile, detectors=detectors)
     print(report.table())
     return 0
 
@@ -30,6 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=5000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--zero-actions", action="store_true", help="step with zero actions")
+    p.add_argument("--profile", metavar="PATH",
+                   help="a profile JSON file (default: the shipped one, else the model's)")
+    p.add_argument("--detectors", type=name_list, metavar="A,B",
+                   help="the detectors to run (default: all)")
     p.set_defaults(func=_cmd_scan)
     add_subcommands(sub)
     add_serve_commands(sub)

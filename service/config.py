@@ -2,9 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Literal
+import os
+from dataclasses import asdict
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from detectors import Profile
+from service.errors import InvalidValue
+from service.guard_profile import (
+    MAX_CALIBRATE_STEPS,
+    check_calibrate_steps,
+    detector_selection,
+    profile_fields,
+)
 
 Algo = Literal["dqn", "double_dqn", "dueling_dqn"]
 Loss = Literal["huber", "mse"]
@@ -19,6 +30,13 @@ class RunConfig(BaseModel):
     on for MuJoCo envs, off otherwise. `replay_capacity` must be a multiple
     of `block_size` (blocks then map onto whole ring-buffer slot ranges) and hold at least two
     blocks (the paper's case 3 refills two blocks).
+
+    The guard's choice: `guard_profile` is a `detectors.Profile` as a dict of its fields (or a
+    Profile), or a path to a profile JSON file; `guard_detectors` a subset of
+    `detectors.DETECTOR_ORDER` (None: all); `calibrate_steps` > 0 calibrates the guard on the
+    run's env before training. `Run.create` resolves them once (reads the file, calibrates)
+    and stores the config with the profile in use inline, so a reopened run uses exactly the
+    same thresholds.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -44,6 +62,9 @@ class RunConfig(BaseModel):
     max_grad_norm: float | None = Field(default=10.0, gt=0.0)
     action_bins: int = Field(default=5, ge=2, le=255)
     guard: bool | None = None
+    guard_profile: dict[str, Any] | str | None = None
+    guard_detectors: tuple[str, ...] | None = None
+    calibrate_steps: int = Field(default=0, ge=0, le=MAX_CALIBRATE_STEPS)
     on_violation: OnViolation = "rollback"
     restore_mode: RestoreMode = "exact"
     restore_new_episode: bool = True
@@ -59,6 +80,50 @@ class RunConfig(BaseModel):
         if not sizes or any(s < 1 for s in sizes):
             raise ValueError(f"hidden_sizes must be non-empty positive sizes, got {sizes}")
         return sizes
+
+    @field_validator("guard_profile", mode="before")
+    @classmethod
+    def _profile_input(cls, value: Any) -> Any:
+        if isinstance(value, Profile):
+            return asdict(value)
+        if isinstance(value, os.PathLike):
+            return os.fspath(value)
+        return value
+
+    @field_validator("guard_profile")
+    @classmethod
+    def _profile_fields(cls, value: dict[str, Any] | str | None) -> dict[str, Any] | str | None:
+        if isinstance(value, dict):
+            return profile_fields(value)
+        if isinstance(value, str) and not value.strip():
+            raise InvalidValue("guard_profile", value, "a path must not be empty")
+        return value
+
+    @field_validator("guard_detectors")
+    @classmethod
+    def _detectors(cls, names: tuple[str, ...] | None) -> tuple[str, ...] | None:
+        return None if names is None else detector_selection(names)
+
+    @field_validator("calibrate_steps")
+    @classmethod
+    def _calibrate_steps(cls, steps: int) -> int:
+        return check_calibrate_steps(steps)
+
+    @model_validator(mode="after")
+    def _guard_choice(self) -> RunConfig:
+        if self.guard is False:
+            for name in ("guard_profile", "guard_detectors"):
+                if getattr(self, name) is not None:
+                    raise InvalidValue(name, getattr(self, name),
+                                       "chooses the guard, but guard=False turns it off")
+            if self.calibrate_steps:
+                raise InvalidValue("calibrate_steps", self.calibrate_steps,
+                                   "calibrates the guard, but guard=False turns it off")
+        if self.calibrate_steps and self.guard_profile is not None:
+            raise InvalidValue("calibrate_steps", self.calibrate_steps,
+                               "calibration starts from the model's defaults, not from a given "
+                               "guard_profile: give one or the other")
+        return self
 
     @model_validator(mode="after")
     def _consistent(self) -> RunConfig:

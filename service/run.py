@@ -18,7 +18,7 @@ import numpy as np
 from detectors import Violation
 from service import checkpoint
 from service.config import RunConfig
-from service.envs import make_env, physics_state, set_physics_state
+from service.envs import make_env, physics_state, resolve_guard, set_physics_state
 from service.errors import InvalidValue
 from service.learner import ActionCodec, Learner
 from service.records import Transition
@@ -70,10 +70,14 @@ class Run:
 
     @classmethod
     def create(cls, config: RunConfig, data_dir: str | Path) -> Run:
+        """A new run; `run.config` is `config` with its guard resolved (service/envs.py:
+        resolve_guard), which is what the run stores and reopens with."""
         run_id = uuid.uuid4().hex[:12]
         storage = Storage.create(Path(data_dir), run_id, config.env_id,
                                  config.model_dump_json())
         try:
+            config = resolve_guard(config)
+            storage.set_config(config.model_dump_json())
             run = cls(config, storage)
         except BaseException:
             storage.discard()

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 import scenes
-from detectors import DETECTOR_ORDER, PhysicsGuard
+from detectors import DETECTOR_ORDER, GuardConfig, PhysicsGuard, Profile
 
 
 @dataclass
@@ -38,12 +38,17 @@ class ScanReport:
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-def scan(env_id: str, steps: int, seed: int = 0, zero_actions: bool = False) -> ScanReport:
-    """Step a raw and a guarded copy of env_id with the same actions, interleaved in blocks."""
+def scan(env_id: str, steps: int, seed: int = 0, zero_actions: bool = False,
+         profile: Profile | None = None,
+         detectors: tuple[str, ...] | None = None) -> ScanReport:
+    """Step a raw and a guarded copy of env_id with the same actions, interleaved in blocks.
+    `profile` None: the shipped one for env_id, else the model's defaults; `detectors` None:
+    all."""
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     scenes.register_envs()
-    raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id))
+    config = GuardConfig(profile=profile, detectors=detectors or DETECTOR_ORDER)
+    raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id), config)
     rng = np.random.default_rng(seed)
     space = raw.action_space
     raw.reset(seed=seed)

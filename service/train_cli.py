@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 import types
@@ -13,6 +14,13 @@ from typing import Any
 from service.config import RunConfig
 
 SKIP = {"env_id", "env_kwargs"}
+GUARD_HELP = {
+    "guard_profile": "a profile JSON file, or the profile inline as a JSON object "
+                     "(detectors.Profile's fields); read once, when the run is created",
+    "guard_detectors": "the detectors to run, e.g. instability,penetration (default: all)",
+    "calibrate_steps": "calibrate the guard on this many steps of the run's env first "
+                       "(0: no; else >= 10)",
+}
 
 
 def _flag_type(annotation: Any) -> tuple[Any, Any]:
@@ -46,13 +54,31 @@ def _int_list(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(f"expected sizes like 128,128, got {text!r}") from None
 
 
+def path_or_json(text: str) -> str | dict[str, Any]:
+    """`--guard-profile`: a JSON object when it starts with `{`, else a file path."""
+    if not text.lstrip().startswith("{"):
+        return text
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not a JSON object: {exc}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
+
+
+def name_list(text: str) -> tuple[str, ...]:
+    return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
 def add_config_flags(p: argparse.ArgumentParser) -> None:
+    special: dict[str, Any] = {"guard_profile": path_or_json, "guard_detectors": name_list}
     for name, info in RunConfig.model_fields.items():
         if name in SKIP:
             continue
-        kind, choices = _flag_type(info.annotation)
+        kind, choices = (special[name], None) if name in special else _flag_type(info.annotation)
         p.add_argument("--" + name.replace("_", "-"), dest=name, type=kind, choices=choices,
-                       default=None, help=f"default: {info.default}")
+                       default=None, help=GUARD_HELP.get(name, f"default: {info.default}"))
 
 
 def config_from(args: argparse.Namespace) -> RunConfig:

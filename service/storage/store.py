@@ -94,6 +94,12 @@ class Storage:
         conn.execute("UPDATE runs SET status='open' WHERE id=?", (run_id,))
         return st, row[0], row[1]
 
+    def set_config(self, config_json: str) -> None:
+        """Replace the run's config before its first checkpoint (the guard resolved)."""
+        if self.checkpoints:
+            raise Conflict(f"run {self.run_id} has checkpoints: its config is fixed")
+        self.conn.execute("UPDATE runs SET config=? WHERE id=?", (config_json, self.run_id))
+
     def discard(self) -> None:
         """Undo `create` after the run could not be built (e.g. an unknown env id)."""
         self.conn.execute("DELETE FROM runs WHERE id=?", (self.run_id,))
