@@ -230,14 +230,16 @@ class FaultInjector:
 
     kinds: tuple[str, ...] = KINDS
     expected: dict[str, str] = EXPECTED
+    min_frame_skip = 2  # a subclass may inject before the only substep of a frame_skip-1 env
 
     def __init__(self, env: gym.Env) -> None:
         base = env.unwrapped
         self.model: mujoco.MjModel = base.model
         self.data: mujoco.MjData = base.data
         frame_skip = int(base.frame_skip)
-        if frame_skip < 2:
-            raise ValueError(f"faults go between substeps; frame_skip is {frame_skip}, need >= 2")
+        if frame_skip < self.min_frame_skip:
+            raise ValueError(f"faults go between substeps; frame_skip is {frame_skip}, "
+                             f"need >= {self.min_frame_skip}")
         self.frame_skip = frame_skip
         self.scales = self._scales(frame_skip)
         self._scratch = mujoco.MjData(self.model)
@@ -307,8 +309,11 @@ class FaultInjector:
         kind, rng, scale = self._pending
         self._pending = None
         t_start = float(d.time)
-        j = int(rng.integers(1, n_frames))
-        self._inner(ctrl, j)
+        j = int(rng.integers(1, n_frames)) if n_frames >= 2 else 0
+        if j:
+            self._inner(ctrl, j)
+        else:  # frame_skip 1: the fault comes before the only substep, after the action
+            d.ctrl[:] = ctrl
         t = float(d.time)
         details = self._inject(kind, rng, scale)
         # The current ctrl, not the action: a NaN-ctrl fault must reach the remaining substeps.
