@@ -185,6 +185,8 @@ def pair_depth_scale(sc: RobotScales, model: mujoco.MjModel, g1: int, g2: int) -
     """The overlap that counts as deep for a geom pair: the sum of the two smallest
     half-extents (one pushed through the other's core); on a plane or height field twice the
     solid's own (sunk entirely)."""
+    if g1 < 0 or g2 < 0:  # a flex contact (geom -1): the geom's own half-extent
+        return float(sc.half_extent[max(g1, g2)]) if max(g1, g2) >= 0 else math.inf
     h1, h2 = float(sc.half_extent[g1]), float(sc.half_extent[g2])
     ground = (_PLANE, _HFIELD)
     if int(model.geom_type[g1]) in ground:
@@ -208,7 +210,7 @@ def deepest_contact(sc: RobotScales, model: mujoco.MjModel, data: mujoco.MjData
         ratio = depth / max(pair_depth_scale(sc, model, g1, g2), 1e-9)
         if ratio > best["ratio"]:
             best = {"ratio": ratio, "depth_m": depth, "geoms": [g1, g2],
-                    "names": [model.geom(g1).name, model.geom(g2).name]}
+                    "names": [model.geom(g).name if g >= 0 else "<flex>" for g in (g1, g2)]}
     return best
 
 
