@@ -1005,6 +1005,28 @@ components:
           - type: boolean
           - type: 'null'
           title: Guard
+        guard_profile:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Guard Profile
+          description: 'the guard''s thresholds: detectors.Profile''s fields inline (a path is refused:
+            the server reads no files)'
+        guard_detectors:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Guard Detectors
+          description: 'a subset of the detectors (default: all)'
+        calibrate_steps:
+          type: integer
+          maximum: 100000.0
+          minimum: 0.0
+          title: Calibrate Steps
+          default: 0
         on_violation:
           type: string
           enum:
@@ -1118,6 +1140,31 @@ components:
       - error
       - message
       title: ErrorBody
+    GuardOut:
+      properties:
+        detectors:
+          items:
+            type: string
+          type: array
+          title: Detectors
+          description: the detectors the guard runs, in causal order
+        source:
+          type: string
+          title: Source
+          description: 'where its profile came from: inline, file, calibrated (calibrate_steps), shipped
+            (for the env id) or default (derived from the model)'
+        profile:
+          additionalProperties: true
+          type: object
+          title: Profile
+          description: 'the thresholds in use (detectors.Profile''s fields; null energy tolerances: derived
+            from the model)'
+      type: object
+      required:
+      - detectors
+      - source
+      - profile
+      title: GuardOut
     Health:
       properties:
         status:
@@ -1464,6 +1511,26 @@ components:
           - type: boolean
           - type: 'null'
           title: Guard
+        guard_profile:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: string
+          - type: 'null'
+          title: Guard Profile
+        guard_detectors:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Guard Detectors
+        calibrate_steps:
+          type: integer
+          maximum: 100000.0
+          minimum: 0.0
+          title: Calibrate Steps
+          default: 0
         on_violation:
           type: string
           enum:
@@ -1506,7 +1573,20 @@ components:
 
         of `block_size` (blocks then map onto whole ring-buffer slot ranges) and hold at least two
 
-        blocks (the paper''s case 3 refills two blocks).'
+        blocks (the paper''s case 3 refills two blocks).
+
+
+        The guard''s choice: `guard_profile` is a `detectors.Profile` as a dict of its fields (or a
+
+        Profile), or a path to a profile JSON file; `guard_detectors` a subset of
+
+        `detectors.DETECTOR_ORDER` (None: all); `calibrate_steps` > 0 calibrates the guard on the
+
+        run''s env before training. `Run.create` resolves them once (reads the file, calibrates)
+
+        and stores the config with the profile in use inline, so a reopened run uses exactly the
+
+        same thresholds.'
     RunList:
       properties:
         runs:
@@ -1627,6 +1707,11 @@ components:
           - type: 'null'
           title: Resumed From
           description: the frame this worker resumed at
+        guard:
+          anyOf:
+          - $ref: '#/components/schemas/GuardOut'
+          - type: 'null'
+          description: 'the physics guard in use; null: off'
         config:
           $ref: '#/components/schemas/RunConfig'
       type: object
@@ -1654,6 +1739,7 @@ components:
       - digest
       - digest_frame
       - resumed_from
+      - guard
       - config
       title: RunOut
     ViolationList:

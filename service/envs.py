@@ -112,8 +112,8 @@ def profile_in_use(config: RunConfig) -> Profile | None:
     given = config.guard_profile
     if isinstance(given, dict):
         return Profile(**given)
-    if isinstance(given, str):
-        return Profile(**read_profile_file(given))
+    if isinstance(given, str):  # never read here: the run would not be pinned to one content
+        raise InvalidValue("guard_profile", given, "a path is read by Run.create only")
     shipped = shipped_profile(config.env_id)
     if shipped is not None:
         return Profile(**with_source(asdict(shipped), "shipped"))

@@ -15,7 +15,7 @@ from starlette.exceptions import HTTPException
 from starlette.routing import compile_path
 
 from service.api.schemas import ErrorBody
-from service.errors import SimguardError
+from service.errors import InvalidValue, SimguardError
 
 log = logging.getLogger("simguard.api")
 FIELD_IN_MESSAGE = re.compile(r"\b([a-z_][a-z0-9_]*)=")
@@ -61,7 +61,10 @@ def _validation(errors: list[Any], body: Any = None) -> JSONResponse:
         msg = str(e.get("msg", ""))
         field = ".".join(loc) if loc else None
         value = e.get("input")
-        if e.get("type") == "json_invalid":
+        cause = (e.get("ctx") or {}).get("error")
+        if isinstance(cause, InvalidValue):  # a validator of ours named the field and value
+            field, value = cause.field, cause.value
+        elif e.get("type") == "json_invalid":
             field, value = "body", None
         elif field is None:  # a model-level check names its field in its message
             m = FIELD_IN_MESSAGE.search(msg)

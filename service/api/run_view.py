@@ -3,13 +3,25 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
+from detectors import DETECTOR_ORDER
 from service.api.etag import etag_of
-from service.api.schemas import CheckpointSummary, ReplayWindow, RunOut
+from service.api.schemas import CheckpointSummary, GuardOut, ReplayWindow, RunOut
 from service.api.store_view import StoreView
 from service.config import RunConfig
 from service.daemon import Daemon
+from service.envs import profile_in_use
 from service.worker_errors import RunNotFound
 from service.worker_state import RunRecord
+
+
+def guard_out(config: RunConfig) -> GuardOut | None:
+    profile = profile_in_use(config)
+    if profile is None:
+        return None
+    return GuardOut(detectors=list(config.guard_detectors or DETECTOR_ORDER),
+                    source=profile.source, profile=asdict(profile))
 
 
 def run_out(daemon: Daemon, store: StoreView, rec: RunRecord) -> RunOut:
@@ -23,6 +35,7 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord) -> RunOut:
     by_detector = {d: n for (_, d), n in store.violation_counts(rec.id).items()}
     window = st.get("replay_window")
     restores = store.restore_count(rec.id)
+    config = RunConfig.model_validate_json(config_json)
     return RunOut(
         id=rec.id, env_id=env_id, state=rec.state, error=rec.error,
         created=rec.created, total_frames=rec.total_frames,
@@ -40,7 +53,7 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord) -> RunOut:
         checkpoints=CheckpointSummary(count=count, oldest_frame=oldest, newest_frame=newest),
         storage_bytes=store.storage_bytes(rec.id), digest=digest, digest_frame=newest,
         resumed_from=live.get("resumed_from") if live else None,
-        config=RunConfig.model_validate_json(config_json))
+        guard=guard_out(config), config=config)
 
 
 class RunViews:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict
+from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
 
 from service.config import RunConfig
+from service.errors import InvalidValue
 
 State = Literal["pending", "running", "paused", "stopped", "failed", "finished"]
 # The largest integer a JSON number holds exactly (JavaScript's MAX_SAFE_INTEGER): no frame
@@ -25,7 +26,21 @@ class CreateRun(RunConfig):
     # a JSON array is a tuple here (strict mode alone would want a Python tuple)
     hidden_sizes: tuple[Annotated[int, Strict()], ...] = Field(
         default=RunConfig.model_fields["hidden_sizes"].default, strict=False)
+    guard_detectors: tuple[Annotated[str, Strict()], ...] | None = Field(
+        default=None, strict=False, description="a subset of the detectors (default: all)")
+    # inline only: a path would have the server read files its caller names
+    guard_profile: dict[str, Any] | None = Field(
+        default=None, description="the guard's thresholds: detectors.Profile's fields inline "
+                                  "(a path is refused: the server reads no files)")
     total_frames: int | None = Field(default=None, ge=1, le=MAX_INT)
+
+    @field_validator("guard_profile", mode="before")
+    @classmethod
+    def _inline_only(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            raise InvalidValue("guard_profile", value, "the API takes a profile inline (a JSON "
+                                                       "object of its fields), not a file path")
+        return value
 
     def config(self) -> RunConfig:
         return RunConfig(**self.model_dump(exclude={"total_frames"}))
@@ -60,6 +75,16 @@ class CheckpointSummary(BaseModel):
     newest_frame: int | None
 
 
+class GuardOut(BaseModel):
+    detectors: list[str] = Field(description="the detectors the guard runs, in causal order")
+    source: str = Field(description="where its profile came from: inline, file, calibrated "
+                                    "(calibrate_steps), shipped (for the env id) or default "
+                                    "(derived from the model)")
+    profile: dict[str, Any] = Field(description="the thresholds in use (detectors.Profile's "
+                                                "fields; null energy tolerances: derived from "
+                                                "the model)")
+
+
 class RunOut(BaseModel):
     id: str
     env_id: str
@@ -84,6 +109,7 @@ class RunOut(BaseModel):
     digest: str | None = Field(description="digest of the newest checkpoint")
     digest_frame: int | None
     resumed_from: int | None = Field(description="the frame this worker resumed at")
+    guard: GuardOut | None = Field(description="the physics guard in use; null: off")
     config: RunConfig
 
 
