@@ -8,6 +8,8 @@ from typing import Any
 import pytest
 from api_support import tiny_run
 
+from detectors import DETECTOR_ORDER
+
 RUNS = "/api/v1/runs"
 
 
@@ -65,8 +67,7 @@ def test_the_view_shows_the_guard_in_use_across_a_restart(make_client) -> None:
         "off": client.post(RUNS, json=tiny_run(guard=False)).json(),
     }
     assert made["default"]["guard"]["source"] == "shipped"  # InvertedPendulum-v5's own
-    assert made["default"]["guard"]["detectors"] == [
-        "instability", "penetration", "tunnelling", "energy"]
+    assert made["default"]["guard"]["detectors"] == list(DETECTOR_ORDER)
     inline = made["inline"]["guard"]
     assert inline["source"] == "inline" and inline["profile"]["energy_tol_j"] == 0.25
     assert inline["detectors"] == ["instability", "energy"]
