@@ -25,7 +25,7 @@ from detectors.energy import energy_residual
 from detectors.findings import INSTABILITY, PENETRATION, TUNNELLING
 from detectors.guard import GuardConfig, PhysicsGuard, env_id_of
 from detectors.penetration import GROUND, SELF, SOLID, pair_sizes
-from detectors.profile import DEFAULT_ENERGY_FLOOR_J, Profile
+from detectors.profile import DEFAULT_ENERGY_FLOOR_J, ENERGY_FLOOR_EXACT_J, Profile
 
 
 @dataclass
@@ -34,7 +34,7 @@ class _Maxima:
     energy_reset: float = -math.inf
     # per category (ground, solid, self): max of depth / pair size, excluding qpos0 overlap
     penetration: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    sink: float = 0.0  # contact depth / the movable geom's own half-extent
+    sink: float = 0.0  # past the surface / pass depth (tunnelling.pass_depths), flagged steps
     steps: int = 0
     resets: int = 0
     excluded: int = 0
@@ -62,12 +62,12 @@ def _observe(guard: PhysicsGuard, prev: Any, cur: Any, seen: _Maxima, sizes: Any
                 seen.penetration[k] = max(seen.penetration[k], float(mine.max()))
 
 
-def _observe_sink(guard: PhysicsGuard, cur: Any, seen: _Maxima) -> None:
-    depth, geoms = cur.active_contacts
-    if depth.size:
-        facts = guard.facts
-        own = np.where(facts.geom_movable[geoms], facts.geom_thickness[geoms], np.inf)
-        seen.sink = max(seen.sink, float((depth[:, None] / own).max()))
+def _observe_sink(violations: list[Any], seen: _Maxima) -> None:
+    """How far past a surface soft contact let a centre sink, in units of the unscaled pass
+    depth, on the steps where tunnelling flagged it under the defaults."""
+    for v in violations:
+        if v.detector == TUNNELLING and v.evidence.get("pass_depth_m"):
+            seen.sink = max(seen.sink, v.evidence["past_surface_m"] / v.evidence["pass_depth_m"])
 
 
 def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
@@ -104,7 +104,7 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         if not found & {INSTABILITY, PENETRATION}:
             # How deep soft contact lets a centre sink is calibrated on exactly the steps
             # where the default sink scale flags it, so tunnelling cannot exclude those.
-            _observe_sink(guard, guard.snapshot, seen)
+            _observe_sink(info["violations"], seen)
         if found & {INSTABILITY, PENETRATION, TUNNELLING}:
             seen.excluded += 1
         else:
@@ -112,7 +112,9 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         seen.steps += 1
         if terminated or truncated or i == zero_from - 1:
             guard.reset(seed=int(rng.integers(2**31)))
-    floor = max(DEFAULT_ENERGY_FLOOR_J, 0.5 * base.energy_tolerances(guard.facts)[0])
+    exact = guard.suite.energy.exact
+    floor = max(ENERGY_FLOOR_EXACT_J if exact else DEFAULT_ENERGY_FLOOR_J,
+                0.5 * base.energy_tolerances(guard.facts, exact)[0])
     energy_tol = max(floor, energy_margin * seen.energy)
     reset_tol = max(energy_tol, energy_margin * seen.energy_reset)
     return Profile(
@@ -130,7 +132,7 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
             "steps": seen.steps, "episodes": seen.resets, "seed": seed, "margin": margin,
             "energy_margin": energy_margin, "excluded_glitch_steps": seen.excluded,
             "max_energy_residual_j": seen.energy, "max_reset_residual_j": seen.energy_reset,
-            "max_sink_over_half_extent": seen.sink,
+            "max_past_surface_over_pass_depth": seen.sink,
             "max_depth_over_pair_size": dict(zip(("ground", "solid", "self"),
                                                  seen.penetration, strict=True)),
             "default_flags_during_calibration": seen.flagged,

@@ -1,13 +1,26 @@
 """energy: total mechanical energy rising by more than the actuators' work allows.
 
-residual r = dE - W, with W the work of the actuator forces along the actuator lengths. Energy
-that the model loses (damping, friction, contacts) makes r negative, so the check is one-sided:
-r <= tol. E comes from mj_energyPos/mj_energyVel on the kinematics mj_step left (see
-snapshot.py), so the balance needs no extra mj_forward.
+residual r = dE - W, with W the work of the actuators (and of gravity compensation) within
+the step. Energy that the model loses (damping, friction, contacts) makes r negative, so the
+check is one-sided: r <= tol. E comes from mj_energyPos/mj_energyVel on the kinematics mj_step
+left (see snapshot.py), so the balance needs no extra mj_forward.
+
+W is metered substep by substep in generalized coordinates (detectors/substeps.py): right by
+construction for every transmission and every gain, bias and activation type, since what
+moved the model is qfrc_actuator, whatever produced it; a position servo's or a muscle's
+changing force is followed substep by substep, so the energy a servo stores and gives back
+is its own work, not a residual. With semi-implicit Euler and the implicit integrators the
+work of the constraint forces is metered too (`exact`): the residual is then only the
+integrator's error and whatever changed the state with no force doing it, and the default
+tolerance can be small (ENERGY_FLOOR_EXACT_J). Under RK4, and where the env's substeps cannot
+be metered, soft contacts and joint limits are not in W: the tolerance is wider, and energy
+released by joint limits is credited on the slow path (limit_work). Unmetered, W falls back
+to an end-of-step estimate (force x displacement of each actuator's joint or length).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,7 +29,7 @@ from numpy.typing import NDArray
 from detectors.findings import ENERGY, Violation
 from detectors.model_facts import ModelFacts
 from detectors.profile import Profile
-from detectors.snapshot import Snapshot, snapshot_layout
+from detectors.snapshot import Snapshot
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +45,9 @@ class EnergyConfig:
 
     tol_j: float
     reset_tol_j: float
+    metered: bool  # W from the substep meter (else the end-of-step estimate below)
+    exact: bool  # the metered W holds every force the step applied, constraints included
+    work_at: int  # where Snapshot.flat holds the metered work
     force: slice  # where Snapshot.flat holds the actuator forces
     work_index: NDArray[np.intp]  # per actuator: index into Snapshot.flat of its coordinate
     work_gear: NDArray[np.float64]
@@ -44,18 +60,20 @@ class EnergyConfig:
     limit_band: NDArray[np.float64]
 
     @classmethod
-    def build(cls, facts: ModelFacts, profile: Profile) -> EnergyConfig:
-        tol, reset = profile.energy_tolerances(facts)
-        cut = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu)
+    def build(cls, facts: ModelFacts, profile: Profile, metered: bool = False,
+              exact: bool = False) -> EnergyConfig:
+        exact = metered and exact
+        tol, reset = profile.energy_tolerances(facts, exact)
+        cut = facts.layout
         index = np.arange(cut[3], cut[4], dtype=np.intp)
         gear = np.ones(facts.nu)
         for i, (qpos_index, g) in enumerate(facts.actuator_joint):
             if qpos_index >= 0:
                 index[i], gear[i] = qpos_index, g
         lim = np.array(facts.limited_joints, dtype=np.float64).reshape(-1, 4)
-        frc = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody,
-                              facts.ngeom)[-1]
-        return cls(tol, reset, slice(cut[4], cut[5]), index, gear, lim[:, 0].astype(np.intp),
+        frc = cut[9]  # where the generalized constraint forces begin
+        return cls(tol, reset, metered, exact, cut[10], slice(cut[4], cut[5]), index, gear,
+                   lim[:, 0].astype(np.intp),
                    frc + lim[:, 1].astype(np.intp), lim[:, 2], lim[:, 3],
                    0.02 * (lim[:, 3] - lim[:, 2]))
 
@@ -68,7 +86,7 @@ def limit_work(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> float:
     actuator work -4.9 J, E unchanged). That release is physics, not a glitch, so it is
     credited on the slow path, with the constraint force as mj_step left it.
     """
-    if not cfg.limit_qpos.size:
+    if not cfg.limit_qpos.size or cfg.exact:  # exact: the limits' work is in W already
         return 0.0
     q0, q1 = prev.flat[cfg.limit_qpos], cur.flat[cfg.limit_qpos]
     near = np.minimum(np.minimum(q0, q1) - cfg.limit_lo, cfg.limit_hi - np.maximum(q0, q1))
@@ -80,8 +98,11 @@ def limit_work(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> float:
 
 def energy_residual(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> tuple[float, float]:
     """(residual r, actuator work W) in J for the step prev -> cur."""
-    index = cfg.work_index
-    work = float((cur.flat[cfg.force] * cfg.work_gear).dot(cur.flat[index] - prev.flat[index]))
+    work = float(cur.flat[cfg.work_at]) if cfg.metered else math.nan
+    if math.isnan(work):  # not metered, or MuJoCo was stepped behind the meter's back
+        index = cfg.work_index
+        work = float((cur.flat[cfg.force] * cfg.work_gear).dot(
+            cur.flat[index] - prev.flat[index]))
     return cur.energy - prev.energy - work, work
 
 

@@ -10,11 +10,13 @@ PENETRATION = "penetration"
 ENERGY = "energy"
 TUNNELLING = "tunnelling"
 INSTABILITY = "instability"
+KINEMATICS = "kinematics"
 
-# Causal order: a blow-up makes every other reading meaningless, a body driven into the floor
-# is the cause of the energy it gains. The guard reports violations in this order, so the
-# first record of a step names the most fundamental failure.
-DETECTOR_ORDER: tuple[str, ...] = (INSTABILITY, PENETRATION, TUNNELLING, ENERGY)
+# Causal order: a blow-up makes every other reading meaningless; a body put somewhere no
+# velocity took it is the cause of the overlap it lands in; a body driven into the floor is the
+# cause of the energy it gains. The guard reports violations in this order, so the first
+# record of a step names the most fundamental failure.
+DETECTOR_ORDER: tuple[str, ...] = (INSTABILITY, KINEMATICS, PENETRATION, TUNNELLING, ENERGY)
 
 
 def _jsonable(value: Any) -> Any:

@@ -16,20 +16,19 @@ from detectors.findings import (
     DETECTOR_ORDER,
     ENERGY,
     INSTABILITY,
+    KINEMATICS,
     PENETRATION,
     TUNNELLING,
     Violation,
 )
 from detectors.instability import InstabilityConfig, instability, square_norm
+from detectors.kinematics import SLACK_SCALE, KinematicsConfig, kinematics
 from detectors.model_facts import ModelFacts
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
-from detectors.snapshot import (
-    MujocoRays,
-    Snapshot,
-    SnapshotReader,
-    snapshot_layout,
-)
+from detectors.rays import MujocoRays
+from detectors.snapshot import Snapshot, SnapshotReader
+from detectors.substeps import SubstepMeter
 from detectors.tunnelling import TunnellingConfig, geoms_to_check, tunnelling
 
 ExtraDetector = Callable[[Snapshot | None, Snapshot, Any], list[Violation]]
@@ -46,6 +45,9 @@ class GuardConfig:
     # Snapshots normally leave out contacts too shallow for any detector; calibration and
     # extra detectors need them all.
     keep_all_contacts: bool = False
+    # Findings below this severity (measured / threshold) are not reported: a run that wants
+    # to act on gross findings only (say, 2x the threshold) and not on marginal ones.
+    min_severity: float = 1.0
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -53,6 +55,9 @@ class GuardConfig:
             raise ValueError(
                 f"GuardConfig.detectors has unknown names {unknown}; known: {list(DETECTOR_ORDER)}"
             )
+        if not (isinstance(self.min_severity, int | float) and self.min_severity >= 1.0):
+            raise ValueError(
+                f"GuardConfig.min_severity must be a number >= 1, got {self.min_severity!r}")
 
 
 def env_id_of(env: gym.Env) -> str | None:
@@ -76,15 +81,18 @@ class DetectorSuite:
     """The detectors of one model, run in causal order on a pair of snapshots."""
 
     def __init__(self, facts: ModelFacts, profile: Profile, config: GuardConfig,
-                 rays: Any) -> None:
+                 rays: Any, kinematics_config: KinematicsConfig, metered: bool,
+                 exact: bool = False) -> None:
         self.facts = facts
         self.profile = profile
         self.enabled = config.detectors
         self.extra = config.extra
+        self.min_severity = float(config.min_severity)
         self.penetration = PenetrationConfig.build(facts, profile)
-        self.energy = EnergyConfig.build(facts, profile)
+        self.energy = EnergyConfig.build(facts, profile, metered, exact)
         self.tunnelling = TunnellingConfig.build(facts, profile)
         self.instability = InstabilityConfig.build(facts, profile)
+        self.kinematics = kinematics_config
         self._rays = rays
         self._on = {name: name in config.detectors for name in DETECTOR_ORDER}
         # Contacts shallower than every detector's interest need not be copied each step.
@@ -95,11 +103,13 @@ class DetectorSuite:
             floors.append(np.nextafter(self.tunnelling.min_thickness, -math.inf))
         keep_all = bool(self.extra) or config.keep_all_contacts
         self.contact_floor = -math.inf if keep_all else min(floors)
-        self._glance = all(self._on.values()) and not self.extra
+        # Per geom pair, the depth penetration flags: a contact under it (a foot resting on
+        # the floor) leaves the shortcut open.
+        self._contact_alarm = self.penetration.threshold
+        self._glance = not self.extra
         # Weights over the whole of Snapshot.flat, zero outside the part each test reads, so
         # that each test is one multiply and one dot product with no slicing.
-        size = snapshot_layout(facts.nq, facts.nv, facts.na, facts.nu, facts.nbody,
-                               facts.ngeom)[-1] + facts.nv
+        size = facts.layout[-1]
         self._state_weight = np.zeros(size)
         self._state_weight[self.instability.state] = self.instability.state_weight
         self._move_weight = np.zeros(size)
@@ -113,21 +123,35 @@ class DetectorSuite:
         The same tests as the detectors' early exits, fused into about ten numpy calls: on
         the hot path the number of numpy calls, not arithmetic, is the guard's cost.
         """
-        ins, en = self.instability, self.energy
+        ins, en, kin, on = self.instability, self.energy, self.kinematics, self._on
         now, before = cur.flat, prev.flat
         delta = now - before
-        if not ((now * now).dot(self._state_weight) <= 1.0 and cur.max_depth <= self.contact_floor):
+        if on[INSTABILITY] and not (now * now).dot(self._state_weight) <= 1.0:
             return False
+        deep = cur.max_depth > self.contact_floor
+        if deep and on[PENETRATION]:
+            depth, geoms = cur.active_contacts
+            if (depth > self._contact_alarm[geoms[:, 0], geoms[:, 1]]).any():
+                return False
         # Summed over all geoms, squared moves weighted by 1/trigger^2 <= 1 => no geom moved
         # farther than its trigger. Many-geom models often fail that sum; then the exact
-        # per-geom test decides.
-        if not (delta * delta).dot(self._move_weight) <= 1.0 and geoms_to_check(
-                prev, cur, self.tunnelling).size:
+        # per-geom test decides, which also looks at contacts a centre may have sunk through.
+        if on[TUNNELLING] and (deep or not (delta * delta).dot(self._move_weight) <= 1.0) and (
+                geoms_to_check(prev, cur, self.tunnelling).size):
             return False
-        work = float((now[en.force] * en.work_gear).dot(delta[en.work_index]))
-        residual = cur.energy - prev.energy - work
-        if not residual <= (en.reset_tol_j if prev.after_reset else en.tol_j):
+        if on[KINEMATICS] and kin.enabled and not (
+                np.abs(now[kin.error]) <= kin.tol + SLACK_SCALE * now[kin.slack]).all():
             return False
+        if on[ENERGY]:
+            if en.metered:
+                work = float(now[en.work_at])
+            else:
+                work = float((now[en.force] * en.work_gear).dot(delta[en.work_index]))
+            residual = cur.energy - prev.energy - work
+            if not residual <= (en.reset_tol_j if prev.after_reset else en.tol_j):
+                return False
+        if not on[INSTABILITY]:
+            return True
         if cur.warnings != prev.warnings:
             return False
         if abs(cur.time - prev.time - ins.step_time) > ins.time_tol:
@@ -152,7 +176,9 @@ class DetectorSuite:
         if on[INSTABILITY]:
             found = instability(prev, cur, action, self.instability, observation, reward)
             if found:  # state is garbage or was reset: the other readings mean nothing
-                return found
+                return self._reported(found)
+        if on[KINEMATICS]:
+            found += kinematics(prev, cur, action, self.kinematics)
         if on[PENETRATION]:
             found += penetration(prev, cur, action, self.penetration)
         if on[TUNNELLING]:
@@ -161,6 +187,11 @@ class DetectorSuite:
             found += energy(prev, cur, action, self.energy)
         for extra in self.extra:
             found += extra(prev, cur, action)
+        return self._reported(found)
+
+    def _reported(self, found: list[Violation]) -> list[Violation]:
+        if self.min_severity > 1.0 and found:
+            return [v for v in found if v.severity >= self.min_severity]
         return found
 
 
@@ -168,7 +199,9 @@ class PhysicsGuard(gym.Wrapper):
     """Adds `info["violations"]` (a list of Violation, empty when clean) to every step.
 
     It never changes observations, rewards or dynamics: it reads MjData, and writes only
-    MjData.energy (an output nothing in the dynamics reads).
+    MjData.energy (an output nothing in the dynamics reads). On a gymnasium MujocoEnv it
+    steps the substeps itself, one mj_step at a time in the same order (detectors/substeps.py),
+    to meter what only they show; `meter.reason` says why an env could not be metered.
     """
 
     def __init__(self, env: gym.Env, config: GuardConfig | None = None) -> None:
@@ -179,9 +212,14 @@ class PhysicsGuard(gym.Wrapper):
         profile = self.guard_config.profile or shipped_profile(env_id) or Profile(
             model=env_id or "")
         self.facts = ModelFacts.from_model(model, frame_skip, name=env_id or "")
-        self.suite = DetectorSuite(self.facts, profile, self.guard_config,
-                                   MujocoRays(model, data))
-        self._reader = SnapshotReader(model, data, contact_floor=self.suite.contact_floor)
+        self.meter = SubstepMeter(model, data)
+        metered = self.meter.install(env)
+        self.suite = DetectorSuite(
+            self.facts, profile, self.guard_config, MujocoRays(model),
+            KinematicsConfig.build(self.facts, profile, model, metered), metered,
+            self.meter.exact)
+        self._reader = SnapshotReader(model, data, contact_floor=self.suite.contact_floor,
+                                      meter=self.meter)
         self.frame = 0
         self.snapshot: Snapshot | None = None
         self.counts: Counter[str] = Counter()
@@ -198,7 +236,9 @@ class PhysicsGuard(gym.Wrapper):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        self.meter.begin()
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self.meter.finish()
         cur = self._reader.read(self.frame)
         found = self.suite.run(self.snapshot, cur, action, obs, reward)
         if found:

@@ -13,6 +13,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from detectors.rays import castable
+from detectors.snapshot import snapshot_layout
+from detectors.substeps import linear_coordinates
+
+STANDARD_GRAVITY = 9.80665
 _PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 0, 1, 2, 3, 4, 5, 6
 
 
@@ -60,6 +65,48 @@ def _collision_mask(model: mujoco.MjModel) -> NDArray[np.bool_]:
     return mask
 
 
+def _contact_time_constants(model: mujoco.MjModel) -> NDArray[np.float64]:
+    """geom x geom: the time constant (s) of the soft contact MuJoCo would make for the pair.
+
+    Mixes the two geoms' solref as MuJoCo does (priority first, then solmix weights), applies
+    explicit pairs, and the timestep floor of `refsafe` (timeconst >= 2 * timestep). A
+    stiffness given directly (negative solref) is read as the time constant 1/sqrt(k) of the
+    same spring. How deep soft contacts sink in clean running scales with it (the
+    penetration detector's soft allowance)."""
+    ref = model.geom_solref[:, 0].copy()
+    direct = ref <= 0
+    ref[direct] = 1.0 / np.sqrt(np.maximum(-ref[direct], 1e-12))
+    mix = model.geom_solmix
+    m1, m2 = mix[:, None], mix[None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where((m1 + m2) > 1e-15, m1 / (m1 + m2), 0.5)
+    tau = w * ref[:, None] + (1.0 - w) * ref[None, :]
+    pri = model.geom_priority
+    tau = np.where(pri[:, None] > pri[None, :], ref[:, None], tau)
+    tau = np.where(pri[:, None] < pri[None, :], ref[None, :], tau)
+    for g1, g2, solref in zip(model.pair_geom1[: model.npair], model.pair_geom2[: model.npair],
+                              model.pair_solref[: model.npair], strict=True):
+        t = solref[0] if solref[0] > 0 else 1.0 / math.sqrt(max(-solref[0], 1e-12))
+        tau[g1, g2] = tau[g2, g1] = t
+    if not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE:
+        tau = np.maximum(tau, 2.0 * model.opt.timestep)
+    return tau
+
+
+def _labels(model: mujoco.MjModel) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(body names, geom labels) a person can find in the model file: unnamed geoms by type,
+    index and body."""
+    bodies = tuple(model.body(b).name or f"#{b}" for b in range(model.nbody))
+    labels = []
+    for g in range(model.ngeom):
+        kind = mujoco.mjtGeom(int(model.geom_type[g])).name.removeprefix("mjGEOM_").lower()
+        body = bodies[int(model.geom_bodyid[g])]
+        name = model.geom(g).name
+        labels.append(f'geom "{name}" ({kind} #{g}, body "{body}")' if name
+                      else f'geom #{g} ({kind}, body "{body}")')
+    return bodies, tuple(labels)
+
+
 def _velocity_limits(model: mujoco.MjModel) -> NDArray[np.float64]:
     """Per dof: a speed no simulation of this model reaches unless it is blowing up.
 
@@ -97,11 +144,21 @@ def _limited_joints(model: mujoco.MjModel) -> tuple[tuple[int, int, float, float
         for j in range(model.njnt) if model.jnt_limited[j] and model.jnt_type[j] in scalar)
 
 
-def _initial_overlap(model: mujoco.MjModel, thickness_pairs: int) -> NDArray[np.float64]:
+def _robot_size(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Largest side of the bounding box of the movable geoms (bounding spheres) at the
+    reference pose: the size of what moves. MuJoCo's stat.extent counts floor planes too (85
+    for a quadruped on a large floor)."""
+    moving = np.flatnonzero(model.body_weldid[model.geom_bodyid] != 0)
+    if not moving.size:
+        return float(model.stat.extent)
+    rb = model.geom_rbound[moving, None]
+    pos = data.geom_xpos[moving]
+    return float(((pos + rb).max(axis=0) - (pos - rb).min(axis=0)).max())
+
+
+def _initial_overlap(model: mujoco.MjModel, data: mujoco.MjData) -> NDArray[np.float64]:
     """Depth of contacts present at the model's reference pose: overlap the model itself allows."""
-    allowed = np.zeros((thickness_pairs, thickness_pairs))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+    allowed = np.zeros((model.ngeom, model.ngeom))
     if data.ncon:
         c = data.contact
         depth = c.includemargin - c.dist
@@ -125,6 +182,9 @@ class ModelFacts:
     nbody: int
     ngeom: int
     total_mass: float
+    moving_mass: float  # of the bodies not welded to the world
+    size: float  # of what moves, at the reference pose (model units)
+    units_per_metre: float  # model length units in a metre, read off gravity (1, 100 for cm)
     gravity: float
     geom_body: NDArray[np.int32]
     geom_thickness: NDArray[np.float64]
@@ -132,11 +192,18 @@ class ModelFacts:
     same_tree: NDArray[np.bool_]
     initial_overlap: NDArray[np.float64]
     geom_movable: NDArray[np.bool_]  # on a body that is not welded to the world
+    geom_castable: NDArray[np.bool_]  # a crossing of its surface can be tested (rays.py)
+    geom_rbound: NDArray[np.float64]  # radius of the geom's bounding sphere, m
+    contact_time: NDArray[np.float64]  # geom x geom: soft-contact time constant, s
     velocity_limit: NDArray[np.float64]
     body_names: tuple[str, ...]
     geom_names: tuple[str, ...]
+    geom_labels: tuple[str, ...]  # for messages: name or index, type, body
     actuator_joint: tuple[tuple[int, float], ...]  # (qpos index or -1, gear) per actuator
     limited_joints: tuple[tuple[int, int, float, float], ...]  # hinge/slide: qpos, dof, range
+    linear_qpos: NDArray[np.intp]  # coordinates integrated linearly (substeps.py)
+    linear_dof: NDArray[np.intp]
+    layout: tuple[int, ...]  # cut points of Snapshot.flat for this model
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, frame_skip: int = 1, name: str = "") -> ModelFacts:
@@ -146,6 +213,16 @@ class ModelFacts:
         collide = _collision_mask(model)
         root = model.body_rootid[model.geom_bodyid]
         same_tree = (root[:, None] == root[None, :]) & (root[:, None] != 0)
+        bodies, labels = _labels(model)
+        moving = model.body_weldid != 0
+        lin_qpos, lin_dof = linear_coordinates(model)
+        reference = mujoco.MjData(model)
+        mujoco.mj_forward(model, reference)
+        g = float(np.linalg.norm(model.opt.gravity))
+        # A model in centimetres has gravity 981 (a fly): a metre-based constant must be
+        # converted. Only a power of ten is read as a unit; other gravities are other worlds.
+        decade = math.log10(g / STANDARD_GRAVITY) if g > 0 else 0.0
+        units_per_metre = 10.0 ** round(decade) if abs(decade - round(decade)) < 0.05 else 1.0
         return cls(
             name=name or model.names.split(b"\0", 1)[0].decode(),
             timestep=float(model.opt.timestep),
@@ -153,16 +230,27 @@ class ModelFacts:
             nq=model.nq, nv=model.nv, na=model.na, nu=model.nu,
             nbody=model.nbody, ngeom=model.ngeom,
             total_mass=float(model.body_mass.sum()),
+            moving_mass=float(model.body_mass[moving].sum()),
+            size=_robot_size(model, reference),
+            units_per_metre=units_per_metre,
             gravity=float(np.linalg.norm(model.opt.gravity)),
             geom_body=model.geom_bodyid.astype(np.int32),
             geom_thickness=thick,
             collide=collide,
             same_tree=same_tree,
-            initial_overlap=_initial_overlap(model, model.ngeom),
+            initial_overlap=_initial_overlap(model, reference),
             geom_movable=model.body_weldid[model.geom_bodyid] != 0,
+            geom_castable=castable(model),
+            geom_rbound=model.geom_rbound.copy(),
+            contact_time=_contact_time_constants(model),
             velocity_limit=_velocity_limits(model),
-            body_names=tuple(model.body(i).name or f"body{i}" for i in range(model.nbody)),
-            geom_names=tuple(model.geom(i).name or f"geom{i}" for i in range(model.ngeom)),
+            body_names=bodies,
+            geom_names=tuple(model.geom(i).name or f"#{i}" for i in range(model.ngeom)),
+            geom_labels=labels,
             actuator_joint=_actuator_joints(model),
             limited_joints=_limited_joints(model),
+            linear_qpos=lin_qpos,
+            linear_dof=lin_dof,
+            layout=snapshot_layout(model.nq, model.nv, model.na, model.nu, model.nbody,
+                                   model.ngeom, lin_qpos.size),
         )

@@ -22,13 +22,17 @@ def pair_sizes(facts: ModelFacts) -> tuple[NDArray[np.float64], NDArray[np.int8]
     Two solids: the sum of their half-extents, the depth at which the contact normal flips
     and MuJoCo starts pushing one geom out through the far side of the other. A solid on a
     half-space (plane, height field): the solid's own half-extent, a depth of one half-extent
-    being a body sunk to its core. Self-contacts are solids in one kinematic tree.
+    being a body sunk to its core. Self-contacts are solids in one kinematic tree, held apart
+    by its joints rather than by their surfaces: their size is the sum of the two bounding
+    radii, since soft self-contacts on contact-rich models pierce thin parts (a wing membrane,
+    a finger pad) in clean running, and only geoms sunk wholly into each other are a fault.
     """
     t = facts.geom_thickness
     t1, t2 = t[:, None], t[None, :]
     ground = ~np.isfinite(t1) | ~np.isfinite(t2)
+    r = facts.geom_rbound
     with np.errstate(invalid="ignore"):
-        solid_size = t1 + t2
+        solid_size = np.where(facts.same_tree, r[:, None] + r[None, :], t1 + t2)
         ground_size = np.where(np.isfinite(t1), t1, t2)
     size = np.where(ground, ground_size, solid_size)
     size = np.where(np.isfinite(size), size, 0.0)  # plane on plane: never in contact
@@ -38,30 +42,38 @@ def pair_sizes(facts: ModelFacts) -> tuple[NDArray[np.float64], NDArray[np.int8]
 
 @dataclass(frozen=True, eq=False)
 class PenetrationConfig:
-    """threshold[g1, g2] = max(floor, scale[category] * pair size) + overlap at qpos0.
+    """threshold[g1, g2] = max(floor, scale[category] * pair size, soft allowance) + overlap
+    at qpos0.
 
     Scaling to the geoms in contact makes one scale mean the same on every model (see
     pair_sizes). Each category has its own scale: a thin wall lets a fast ball in deep before
-    it bounces, while a body sunk into the floor has nothing to flip it out. Overlap present
-    at the reference pose is what the model lets overlap, and is allowed.
+    it bounces, while a body sunk into the floor has nothing to flip it out. The soft
+    allowance is how deep MuJoCo's soft contact lets a body go before it pushes back: the
+    profile's soft speed times the pair's contact time constant (ModelFacts.contact_time), so
+    that small geoms on heavy, fast robots (feet, shanks, finger pads) are judged by what
+    their contacts do, not by their own size. Passing through a thin geom is tunnelling's to
+    see. Overlap present at the reference pose is what the model lets overlap, and is
+    allowed. Severity is depth / threshold: a contact just over it is a marginal finding, a
+    teleport several times over a gross one.
     """
 
     threshold: NDArray[np.float64]
     min_threshold: float
     category: NDArray[np.int8]
-    geom_names: tuple[str, ...]
+    geom_labels: tuple[str, ...]
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> PenetrationConfig:
         size, category = pair_sizes(facts)
         scales = np.array([profile.penetration_ground_scale, profile.penetration_solid_scale,
                            profile.penetration_self_scale])
-        thr = np.maximum(profile.penetration_floor_m, scales[category] * size)
+        soft = profile.penetration_soft_speed * facts.units_per_metre * facts.contact_time
+        thr = np.maximum(np.maximum(profile.penetration_floor_m, scales[category] * size), soft)
         thr = thr + facts.initial_overlap
         # Only pairs that can ever touch matter for the quick "nothing is deep enough" test.
         reachable = thr[facts.collide]
         floor = float(reachable.min()) if reachable.size else float("inf")
-        return cls(thr, floor, category, facts.geom_names)
+        return cls(thr, floor, category, facts.geom_labels)
 
 
 def penetration_ratios(
@@ -91,10 +103,10 @@ def penetration(
         detector=PENETRATION,
         frame=cur.frame,
         severity=worst,
-        message=(f"{kind} {cfg.geom_names[g1]}/{cfg.geom_names[g2]} penetrates "
+        message=(f"{kind}: {cfg.geom_labels[g1]} and {cfg.geom_labels[g2]} overlap "
                  f"{depth[i] * 1000:.1f} mm beyond margin (threshold {thr * 1000:.1f} mm)"),
         evidence={"depth_m": float(depth[i]), "threshold_m": thr, "geoms": [g1, g2],
-                  "geom_names": [cfg.geom_names[g1], cfg.geom_names[g2]],
+                  "geom_labels": [cfg.geom_labels[g1], cfg.geom_labels[g2]],
                   "category": kind,
                   "contacts_over": int((ratio > 1.0).sum())},
     )]

@@ -17,13 +17,28 @@ DEFAULT_GROUND_SCALE = 1.5
 DEFAULT_SOLID_SCALE = 0.9
 DEFAULT_SELF_SCALE = 0.9
 DEFAULT_PENETRATION_FLOOR_M = 0.005
+# Soft contacts sink about (approach speed) x (contact time constant) before they push back:
+# a critically damped spring stopping a body from speed v reaches v * tau / e. 3 m/s at
+# MuJoCo's default 20 ms allows 60 mm, the deepest clean contact measured on the gymnasium
+# locomotion models (HalfCheetah 61 mm, Ant 57 mm) and on contact-rich robots under random
+# actions (legged self-contacts 29-43 mm, feet 28-39 mm); teleports reach 150-580 mm. In
+# metres per second: a model in other units (gravity tells) gets it converted.
+DEFAULT_SOFT_SPEED = 3.0
 DEFAULT_HUGE = 1e8
-# Default energy tolerance: 1 J plus the work of lifting the whole model by 5 cm. Generous for
-# most models; a calibrated profile replaces it (see README: a model whose contacts or joint
-# limits store energy, such as Ant, needs calibration).
+# Default energy tolerance: 1 J plus the work of lifting what moves (bodies not welded to the
+# world) by 5 cm. Generous for most models; a calibrated profile replaces it (see README: a
+# model whose contacts or joint limits store energy, such as Ant, needs calibration).
 DEFAULT_ENERGY_FLOOR_J = 1.0
+# Where every force's work is metered (detectors/energy.py: exact), the residual is the
+# integrator's error alone: a gram-scale body's kick is then visible too.
+ENERGY_FLOOR_EXACT_J = 0.01
 DEFAULT_ENERGY_LIFT_M = 0.05
 DEFAULT_RESET_FACTOR = 10.0
+# Kinematic consistency: displacement no velocity explains, beyond the integrator's slack.
+# Semi-implicit Euler leaves 1e-15; a thousandth of the model's size or a milliradian is far
+# above rounding and far below any teleport worth the name.
+DEFAULT_KINEMATICS_TOL_SIZE = 1e-3
+DEFAULT_KINEMATICS_TOL_RAD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -36,29 +51,43 @@ class Profile:
     penetration_ground_scale: float = DEFAULT_GROUND_SCALE
     penetration_solid_scale: float = DEFAULT_SOLID_SCALE
     penetration_self_scale: float = DEFAULT_SELF_SCALE
+    penetration_soft_speed: float = DEFAULT_SOFT_SPEED
     energy_tol_j: float | None = None
     energy_reset_tol_j: float | None = None
     tunnelling_sink_scale: float = 1.0
+    # Crossings between geoms of one kinematic tree (a limb through a limb). Off by default:
+    # soft self-contacts on contact-rich models let thin parts pass each other in clean
+    # running (a fly's antenna through its wing membrane, a dog's tail through its leg), and
+    # what an agent exploits is the world it moves in, not its own body.
+    tunnelling_self: bool = False
+    kinematics_tol_size: float = DEFAULT_KINEMATICS_TOL_SIZE
+    kinematics_tol_rad: float = DEFAULT_KINEMATICS_TOL_RAD
     huge: float = DEFAULT_HUGE
     velocity_scale: float = 1.0
     calibration: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.tunnelling_self, bool):
+            raise ValueError(f"Profile.tunnelling_self must be true or false, got "
+                             f"{self.tunnelling_self!r}")
         for name in ("penetration_floor_m", "penetration_ground_scale",
                      "penetration_solid_scale", "penetration_self_scale",
+                     "penetration_soft_speed",
                      "huge", "velocity_scale", "energy_tol_j", "energy_reset_tol_j",
-                     "tunnelling_sink_scale"):
+                     "tunnelling_sink_scale", "kinematics_tol_size", "kinematics_tol_rad"):
             value = getattr(self, name)
             if value is None and name.startswith("energy"):
                 continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"Profile.{name} must be a finite number > 0, got {value!r}")
 
-    def energy_tolerances(self, facts: ModelFacts) -> tuple[float, float]:
-        """(tolerance for an ordinary step, tolerance for the first step after a reset), J."""
+    def energy_tolerances(self, facts: ModelFacts, exact: bool = False) -> tuple[float, float]:
+        """(tolerance for an ordinary step, tolerance for the first step after a reset), J.
+        `exact`: the work of every force is metered (see detectors/energy.py)."""
         tol = self.energy_tol_j
         if tol is None:
-            tol = DEFAULT_ENERGY_FLOOR_J + facts.total_mass * facts.gravity * DEFAULT_ENERGY_LIFT_M
+            tol = (ENERGY_FLOOR_EXACT_J if exact else DEFAULT_ENERGY_FLOOR_J) + (
+                facts.moving_mass * facts.gravity * DEFAULT_ENERGY_LIFT_M)
         reset = self.energy_reset_tol_j
         if reset is None:
             reset = DEFAULT_RESET_FACTOR * tol

@@ -1,20 +1,23 @@
 """The MuJoCo adapter: the only module that reads MjData on every step.
 
 `ModelFacts` (detectors/model_facts.py) are the constants the detectors need, derived once per
-model. `SnapshotReader`
-turns the live MjData into an immutable `Snapshot` per env step with a handful of numpy calls
-(array views into MjData are cached once, since MjData never reallocates them). `MujocoRays`
-answers the one geometry query a detector needs, behind a small protocol.
+model. `SnapshotReader` turns the live MjData into an immutable `Snapshot` per env step with a
+handful of numpy calls (array views into MjData are cached once, since MjData never
+reallocates them). What only the substeps show (actuator work, the displacement no velocity
+explains) comes from a `SubstepMeter` (detectors/substeps.py); the geometry queries of the
+tunnelling detector from `MujocoRays` (detectors/rays.py).
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Protocol
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+
+from detectors.substeps import SubstepMeter, linear_coordinates
 
 # Indices into MjData.warning (mjtWarning).
 WARN_NAMES: tuple[str, ...] = (
@@ -34,9 +37,11 @@ class Snapshot(NamedTuple):
 
     One copy of MjData's vectors (`flat`, cut by `layout` into qpos | qvel | act | ctrl |
     actuator_length | actuator_force | energy (potential, kinetic) | body positions | geom
-    positions | geom orientations) keeps the read to a few numpy calls. The positions are
-    MjData's kinematics as mj_step leaves them, i.e. at the start of the last substep. The
-    named parts are read-only views; the detectors read `flat`
+    positions | geom orientations | qfrc_constraint | metered work | displacement error |
+    its slack) keeps the read to a few numpy calls. Body and geom poses are those of the end
+    of the step (mj_kinematics on a private MjData: the ones mj_step leaves lag a substep,
+    a whole step at frame_skip 1). The named parts are read-only views; the detectors read
+    `flat`
     directly (never writing it), since a writeable flag costs as much as a detector check.
     `energy` is MuJoCo's potential + kinetic energy (detectors/energy.py says for which
     instant), and the actuator values describe the same instant. `contact_depth` is the
@@ -105,7 +110,24 @@ class Snapshot(NamedTuple):
     @property
     def qfrc_constraint(self) -> NDArray[np.float64]:
         """Generalized constraint forces (contacts, joint limits, equalities), (nv,)."""
-        return _read_only(self.flat[self.layout[9] :])
+        return _read_only(self.flat[self.layout[9] : self.layout[10]])
+
+    @property
+    def work(self) -> float:
+        """Work of actuators and gravity compensation over the step, metered per substep
+        (J); NaN where the env's substeps are not metered."""
+        return float(self.flat[self.layout[10]])
+
+    @property
+    def displacement_error(self) -> NDArray[np.float64]:
+        """Per linearly integrated coordinate (substeps.linear_coordinates): the change of
+        position over the step that its velocities do not explain (0 where not metered)."""
+        return _read_only(self.flat[self.layout[11] : self.layout[12]])
+
+    @property
+    def displacement_slack(self) -> NDArray[np.float64]:
+        """How much of that error the integrator itself allows (0 but for RK4)."""
+        return _read_only(self.flat[self.layout[12] : self.layout[13]])
 
     @property
     def active_contacts(self) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
@@ -130,11 +152,12 @@ _EMPTY_I.flags.writeable = False
 
 
 def snapshot_layout(nq: int, nv: int, na: int, nu: int, nbody: int = 0,
-                    ngeom: int = 0) -> tuple[int, ...]:
+                    ngeom: int = 0, nlinear: int = 0) -> tuple[int, ...]:
     """Cut points of Snapshot.flat: ends of qpos, qvel, act, ctrl, actuator lengths, forces,
-    energies, body positions, geom positions and geom orientations; the generalized
-    constraint forces run to the end."""
-    parts = (nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom, 9 * ngeom)
+    energies, body positions, geom positions, geom orientations, generalized constraint
+    forces, metered work, displacement errors and their slack (`nlinear` coordinates)."""
+    parts = (nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom, 9 * ngeom, nv, 1, nlinear,
+             nlinear)
     return tuple(int(x) for x in np.cumsum(parts))
 
 
@@ -142,34 +165,47 @@ class SnapshotReader:
     """Reads one MjData into Snapshots; holds cached views, so build one per (model, data).
 
     `contact_floor`: contacts no deeper than this (m) are left out of the snapshot, since no
-    detector looks at them; the deepest contact is always reported in `max_depth`.
+    detector looks at them; the deepest contact is always reported in `max_depth`. `meter`:
+    the substep meter stepping this data, if its env could be metered.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
-                 contact_floor: float = -math.inf) -> None:
+                 contact_floor: float = -math.inf, meter: SubstepMeter | None = None) -> None:
         self._model = model
         self._data = data
         self._energy = data.energy
+        # End-of-step kinematics on a private MjData: the live one is only read.
+        self._scratch = mujoco.MjData(model)
+        pose = self._scratch
+        nlin = linear_coordinates(model)[0].size
+        if meter is not None and meter.installed:
+            metered = meter.out
+        else:  # nothing metered: work unknown, no displacement judged
+            metered = np.zeros(1 + 2 * nlin)
+            metered[0] = np.nan
         self._parts = (data.qpos, data.qvel, data.act, data.ctrl, data.actuator_length,
-                       data.actuator_force, data.energy, data.xpos.reshape(-1),
-                       data.geom_xpos.reshape(-1), data.geom_xmat.reshape(-1),
-                       data.qfrc_constraint)
-        for name, view in (("xpos", self._parts[-4]), ("geom_xpos", self._parts[-3]),
-                           ("geom_xmat", self._parts[-2])):
-            if not np.shares_memory(view, getattr(data, name)):
+                       data.actuator_force, data.energy, pose.xpos.reshape(-1),
+                       pose.geom_xpos.reshape(-1), pose.geom_xmat.reshape(-1),
+                       data.qfrc_constraint, metered)
+        for name, view in (("xpos", self._parts[7]), ("geom_xpos", self._parts[8]),
+                           ("geom_xmat", self._parts[9])):
+            if not np.shares_memory(view, getattr(pose, name)):
                 raise TypeError(f"MjData.{name} is not contiguous; cannot take a flat view")
         self._layout = snapshot_layout(model.nq, model.nv, model.na, model.nu, model.nbody,
-                                       model.ngeom)
+                                       model.ngeom, nlin)
         self._warning = data.warning.number
         if self._warning.dtype != np.int32:
             raise TypeError(f"MjData.warning.number has dtype {self._warning.dtype}, not int32")
+        self._mocap = model.nmocap > 0
         # The contact list wrapper reads ncon on every field access, so one can be kept; its
         # field arrays are views into MjData's arena and must be copied.
         self._contact = data.contact
         self.contact_floor = contact_floor
+        # Contacts with a flex have no geom (-1) on that side; no geom threshold applies.
+        self._flex = model.nflex > 0
         # With one margin and one gap for every geom and no explicit pairs, every contact's
         # includemargin is the same number, and the deepest contact is one min() away.
-        same = (model.npair == 0 and np.ptp(model.geom_margin) == 0
+        same = (model.npair == 0 and not self._flex and np.ptp(model.geom_margin) == 0
                 and np.ptp(model.geom_gap) == 0) if model.ngeom else False
         self._uniform_margin = (float(2 * (model.geom_margin[0] - model.geom_gap[0]))
                                 if same else None)
@@ -182,6 +218,12 @@ class SnapshotReader:
         # write only MjData.energy, an output nothing in the dynamics reads.
         mujoco.mj_energyPos(m, d)
         mujoco.mj_energyVel(m, d)
+        pose = self._scratch
+        pose.qpos[:] = d.qpos
+        if self._mocap:
+            pose.mocap_pos[:] = d.mocap_pos
+            pose.mocap_quat[:] = d.mocap_quat
+        mujoco.mj_kinematics(m, pose)
         flat = np.concatenate(self._parts)
         depth, geom, exclude, max_depth = _EMPTY_F, _EMPTY_G, _EMPTY_I, 0.0
         if d.ncon:
@@ -193,57 +235,12 @@ class SnapshotReader:
             if max_depth > self.contact_floor:
                 all_depth = con.includemargin - con.dist
                 keep = all_depth > self.contact_floor
-                depth, geom, exclude = all_depth[keep], con.geom[keep], con.exclude[keep]
+                geom = con.geom
+                if self._flex:
+                    keep &= (geom >= 0).all(axis=1)
+                depth, geom, exclude = all_depth[keep], geom[keep], con.exclude[keep]
         energy = self._energy
         # tuple.__new__ skips NamedTuple's Python-level __new__: this runs every env step.
         return _new_tuple(Snapshot, (frame, d.time, float(energy[0] + energy[1]), flat,
                                      self._layout, max_depth, depth, geom, exclude,
                                      self._warning.tobytes(), after_reset))
-
-
-class RayCaster(Protocol):
-    """The geometry queries the tunnelling detector needs, answered behind the adapter."""
-
-    def end_of_step_poses(self, frame: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Geom centres (ngeom, 3) and orientations (ngeom, 9) at the end of the current step
-        (the snapshot's lag one substep behind)."""
-        ...
-
-    def crosses(self, geom: int, start: NDArray[np.float64], end: NDArray[np.float64]) -> float:
-        """Fraction in [0, 1] along start -> end (in `geom`'s own frame) where the segment
-        meets geom's surface, or -1 when it does not."""
-        ...
-
-
-class MujocoRays:
-    """Exact segment/geom intersection (mju_rayGeom) and end-of-step kinematics.
-
-    mj_ray would be one call, but it ignores collision filters and skips invisible geoms; the
-    candidate lists are short, and the detector only asks after a cheap prefilter. The
-    end-of-step poses come from mj_kinematics on a private MjData (the live one is only read).
-    """
-
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self._model = model
-        self._data = data
-        self._scratch = mujoco.MjData(model)
-        self._type = model.geom_type
-        self._size = model.geom_size
-        self._origin = np.zeros(3)
-        self._identity = np.eye(3).reshape(-1)
-        self._fresh_frame: int | None = None
-
-    def end_of_step_poses(self, frame: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        scratch = self._scratch
-        if self._fresh_frame != frame:
-            scratch.qpos[:] = self._data.qpos
-            scratch.mocap_pos[:] = self._data.mocap_pos
-            scratch.mocap_quat[:] = self._data.mocap_quat
-            mujoco.mj_kinematics(self._model, scratch)
-            self._fresh_frame = frame
-        return scratch.geom_xpos, scratch.geom_xmat
-
-    def crosses(self, geom: int, start: NDArray[np.float64], end: NDArray[np.float64]) -> float:
-        x = mujoco.mju_rayGeom(self._origin, self._identity, self._size[geom], start,
-                               end - start, int(self._type[geom]))
-        return x if 0.0 <= x <= 1.0 else -1.0

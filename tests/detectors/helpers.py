@@ -65,12 +65,11 @@ def inject_mid_step(env: gym.Env, fault: Callable[[Any, Any], None], substep: in
     original = base._step_mujoco_simulation
 
     def faulty(ctrl: Any, n_frames: int) -> None:
+        # Through the stepper installed before (the guard's substep meter), in two parts.
         base._step_mujoco_simulation = original
-        base.data.ctrl[:] = ctrl
-        mujoco.mj_step(base.model, base.data, nstep=substep)
+        original(ctrl, substep)
         fault(base.model, base.data)
-        mujoco.mj_step(base.model, base.data, nstep=n_frames - substep)
-        mujoco.mj_rnePostConstraint(base.model, base.data)
+        original(base.data.ctrl.copy(), n_frames - substep)
 
     base._step_mujoco_simulation = faulty
 
@@ -80,7 +79,8 @@ def make_snapshot(frame: int = 1, time: float = 0.01, qpos: Any = (0.0,), qvel: 
                   body_pos: Any = ((0.0, 0.0, 0.0),), geom_pos: Any = (),
                   contact_depth: Any = (),
                   contact_geom: Any = (), after_reset: bool = False,
-                  warnings: Any = (0,) * 8) -> Snapshot:
+                  warnings: Any = (0,) * 8, work: float = float("nan"),
+                  displacement_error: Any = (), displacement_slack: Any = ()) -> Snapshot:
     """A Snapshot built from plain values, for detector tests without MuJoCo."""
     qpos, qvel = np.asarray(qpos, float), np.asarray(qvel, float)
     length, force = np.asarray(length, float), np.asarray(force, float)
@@ -91,9 +91,14 @@ def make_snapshot(frame: int = 1, time: float = 0.01, qpos: Any = (0.0,), qvel: 
     body_pos = np.asarray(body_pos, float).reshape(-1, 3)
     geom_pos = np.asarray(geom_pos, float).reshape(-1, 3)
     geom_mat = np.tile(np.eye(3).ravel(), (len(geom_pos), 1))
-    layout = snapshot_layout(len(qpos), len(qvel), 0, nu, len(body_pos), len(geom_pos))
+    error = np.asarray(displacement_error, float)
+    slack = np.asarray(displacement_slack, float) if len(displacement_slack) else np.zeros(
+        len(error))
+    layout = snapshot_layout(len(qpos), len(qvel), 0, nu, len(body_pos), len(geom_pos),
+                             len(error))
     flat = np.concatenate([qpos, qvel, ctrl, length, force, [energy, 0.0], body_pos.ravel(),
-                           geom_pos.ravel(), geom_mat.ravel(), np.zeros(len(qvel))])
+                           geom_pos.ravel(), geom_mat.ravel(), np.zeros(len(qvel)), [work],
+                           error, slack])
     depth = np.asarray(contact_depth, float)
     geom = np.asarray(contact_geom, np.int32).reshape(-1, 2)
     return Snapshot(frame, time, energy, flat, layout, float(depth.max()) if depth.size else 0.0,

@@ -54,9 +54,11 @@ def test_penetration_flags_a_body_teleported_into_the_floor():
         data.qpos[HOPPER_ROOTZ] -= 0.3
 
     found = _step_with(env, sink)
-    assert found and found[0].detector == "penetration"
-    assert found[0].frame == 5
-    assert found[0].evidence["depth_m"] > 0.15
+    # the jump itself comes first: no velocity moved the root down 0.3 m
+    assert [v.detector for v in found][:2] == ["kinematics", "penetration"]
+    assert all(v.frame == 5 for v in found)
+    assert abs(found[0].evidence["unexplained"] + 0.3) < 0.01
+    assert found[1].evidence["depth_m"] > 0.15
 
 
 def test_energy_flags_a_velocity_kick():

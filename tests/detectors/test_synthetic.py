@@ -12,11 +12,34 @@ from detectors.tunnelling import TunnellingConfig, tunnelling
 from tests.detectors.helpers import make_snapshot
 
 
-def _energy_cfg(tol=1.0, reset_tol=10.0):
+def _energy_cfg(tol=1.0, reset_tol=10.0, metered=False):
     # one actuator acting on qpos[0] with gear 2; flat = qpos qvel ctrl length force E E ...
     none_i, none_f = np.zeros(0, np.intp), np.zeros(0)
-    return EnergyConfig(tol, reset_tol, slice(4, 5), np.array([0]), np.array([2.0]),
-                        none_i, none_i, none_f, none_f, none_f)
+    cut = snapshot_layout(1, 1, 0, 1, 1, 0)
+    return EnergyConfig(tol, reset_tol, metered, metered, cut[10], slice(4, 5), np.array([0]),
+                        np.array([2.0]), none_i, none_i, none_f, none_f, none_f)
+
+
+def test_metered_work_replaces_the_end_of_step_estimate():
+    """A servo's force changed within the step: the estimate from end-of-step force is off,
+    the work metered over the substeps is what the actuator did."""
+    cfg = _energy_cfg(metered=True)
+    prev = make_snapshot(qpos=[0.0], length=[0.0], force=[5.0], energy=1.0)
+    # estimate: 5 N * 2 * 0.3 = 3 J < 8 J gained; metered: the servo did 7.5 J
+    cur = make_snapshot(qpos=[0.3], length=[0.6], force=[5.0], energy=9.0, work=7.5)
+    assert energy(prev, cur, None, cfg) == []
+    (v,) = energy(prev, cur._replace(flat=np.where(np.isnan(cur.flat), 0, cur.flat)),
+                  None, _energy_cfg(metered=False))
+    assert math.isclose(v.evidence["residual_j"], 5.0)
+
+
+def test_unmetered_step_falls_back_to_the_estimate():
+    """MuJoCo stepped behind the meter's back (work NaN): the estimate decides."""
+    cfg = _energy_cfg(metered=True)
+    prev = make_snapshot(qpos=[0.0], length=[0.0], force=[5.0], energy=1.0)
+    cur = make_snapshot(qpos=[0.3], length=[0.6], force=[5.0], energy=9.0)
+    (v,) = energy(prev, cur, None, cfg)
+    assert math.isclose(v.evidence["actuator_work_j"], 3.0)
 
 
 def test_energy_gain_matching_actuator_work_is_clean():
@@ -41,9 +64,9 @@ def test_energy_from_nowhere_is_flagged_with_values():
 def test_energy_released_by_a_soft_joint_limit_is_credited():
     """qpos[0] limited to [-1, 1]: the limit pushes the joint back out with 4 N over 0.5."""
     cut = snapshot_layout(1, 1, 0, 1, 1, 0)
-    cfg = EnergyConfig(1.0, 10.0, slice(cut[4], cut[5]), np.array([0]), np.array([1.0]),
-                       np.array([0]), np.array([cut[9]]), np.array([-1.0]), np.array([1.0]),
-                       np.array([0.04]))
+    cfg = EnergyConfig(1.0, 10.0, False, False, cut[10], slice(cut[4], cut[5]), np.array([0]),
+                       np.array([1.0]), np.array([0]), np.array([cut[9]]), np.array([-1.0]),
+                       np.array([1.0]), np.array([0.04]))
     prev = make_snapshot(qpos=[1.01], length=[0.0], force=[0.0], energy=1.0)
     cur = make_snapshot(qpos=[0.51], length=[0.0], force=[0.0], energy=3.0)
     assert energy(prev, cur, None, cfg) != []  # no constraint force recorded: flagged
@@ -135,17 +158,11 @@ def test_penetration_reports_deepest_contact():
     cur = make_snapshot(contact_depth=[0.004, 0.03, 0.02], contact_geom=[[0, 1]] * 3)
     (v,) = penetration(None, cur, None, cfg)
     assert math.isclose(v.severity, 3.0)
-    assert v.evidence["contacts_over"] == 2 and v.evidence["geom_names"] == ["floor", "foot"]
+    assert v.evidence["contacts_over"] == 2 and v.evidence["geom_labels"] == ["floor", "foot"]
 
 
 class SlabRays:
     """Geom 1 is a wall occupying -0.005 <= x <= 0.005 in its own frame."""
-
-    def __init__(self, end_poses=None):
-        self.end_poses = end_poses
-
-    def end_of_step_poses(self, frame):
-        return self.end_poses
 
     def crosses(self, geom, start, end):
         lo, hi = -0.005, 0.005
@@ -163,41 +180,46 @@ WALL_AT = 0.3
 
 
 def _ball_tunnelling_cfg():
-    # geoms: ball (0, on body 1, movable), wall (1, on the world body)
+    # geoms: ball (0, on body 1, movable, r 2 cm), wall (1, on the world body, 5 mm thick)
     jump_sq = np.array([0.01**2, np.inf])
     cut = snapshot_layout(1, 1, 0, 0, 2, 2)
+    thick = np.array([0.02, 0.005])
+    candidate = np.array([[False, True], [False, False]])
+    enter = np.where(candidate, thick[:, None], np.inf)
     return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
-                            slice(cut[8], cut[9]), 0.02, np.array([0.02, 0.005]),
-                            np.array([0.02, 0.005]), np.array([True, False]),
-                            (np.array([1], np.int32), np.array([0], np.int32)),
-                            ("ball", "wall"), ("world", "ball"), np.array([1, 0], np.int32))
+                            slice(cut[8], cut[9]), 0.01, thick, enter, 0.5 * thick,
+                            np.array([True, False]), candidate,
+                            (np.array([1], np.int32), np.array([], np.int32)),
+                            ("ball", "wall"), np.array([0.02, 0.7]))
 
 
-def _ball_at(x, frame=1):
+def _ball_at(x, frame=1, depth=()):
     return make_snapshot(frame=frame, qpos=[x], qvel=[0.0],
                          body_pos=[[0.0, 0.0, 0.0], [x, 0.0, 0.0]],
-                         geom_pos=[[x, 0.0, 0.0], [WALL_AT, 0.0, 0.0]])
-
-
-def _rays_ending_at(snapshot):
-    return SlabRays((snapshot.geom_pos, snapshot.geom_mat))
+                         geom_pos=[[x, 0.0, 0.0], [WALL_AT, 0.0, 0.0]],
+                         contact_depth=depth, contact_geom=[[0, 1]] * len(depth))
 
 
 def test_tunnelling_flags_a_jump_through_the_wall():
-    cur = _ball_at(0.36)
-    (v,) = tunnelling(_ball_at(0.25), cur, None, _ball_tunnelling_cfg(), _rays_ending_at(cur))
-    assert v.detector == "tunnelling" and v.evidence["geom_name"] == "ball"
-    assert v.evidence["other_name"] == "wall"
+    (v,) = tunnelling(_ball_at(0.25), _ball_at(0.36), None, _ball_tunnelling_cfg(), SlabRays())
+    assert v.detector == "tunnelling" and v.evidence["geom_label"] == "ball"
+    assert v.evidence["other_label"] == "wall"
     assert math.isclose(v.evidence["fraction"], (0.295 - 0.25) / 0.11)
 
 
-def test_tunnelling_judges_the_path_at_the_end_of_the_step():
-    """The snapshot lags a substep: the ball is still short of the wall in it, but the end
-    of the step has it beyond."""
-    cur = _ball_at(0.28)
-    end = _ball_at(0.33)
-    found = tunnelling(_ball_at(0.20), cur, None, _ball_tunnelling_cfg(), _rays_ending_at(end))
+def test_tunnelling_flags_a_slow_sink_into_the_wall_from_a_stale_contact():
+    """The ball's centre enters the wall with a small step; MuJoCo's contact list, a substep
+    old, shows 19 mm, under the ball's 20 mm half-extent: the step's move makes up for it."""
+    found = tunnelling(_ball_at(0.2942), _ball_at(0.299, depth=[0.0192]), None,
+                       _ball_tunnelling_cfg(), SlabRays())
     assert [v.detector for v in found] == ["tunnelling"]
+    assert found[0].evidence["past_surface_m"] >= found[0].evidence["pass_depth_m"]
+
+
+def test_tunnelling_ignores_a_graze_into_the_surface():
+    """The centre ends 0.5 mm inside the wall's surface: not halfway to its core."""
+    assert tunnelling(_ball_at(0.2942), _ball_at(0.2955, depth=[0.0205]), None,
+                      _ball_tunnelling_cfg(), SlabRays()) == []
 
 
 def test_tunnelling_uses_motion_relative_to_the_other_geom():
@@ -206,21 +228,17 @@ def test_tunnelling_uses_motion_relative_to_the_other_geom():
     prev = _ball_at(0.25)
     moving = make_snapshot(qpos=[0.36], qvel=[0.0], body_pos=[[0, 0, 0], [0.36, 0, 0]],
                            geom_pos=[[0.36, 0, 0], [WALL_AT + 0.11, 0, 0]])
-    assert tunnelling(prev, moving, None, cfg, _rays_ending_at(moving)) == []
+    assert tunnelling(prev, moving, None, cfg, SlabRays()) == []
 
 
 def test_tunnelling_ignores_slow_motion_and_motion_that_misses():
     cfg = _ball_tunnelling_cfg()
     for a, b in ((0.25, 0.255), (0.10, 0.25)):
-        cur = _ball_at(b)
-        assert tunnelling(_ball_at(a), cur, None, cfg, _rays_ending_at(cur)) == []
+        assert tunnelling(_ball_at(a), _ball_at(b), None, cfg, SlabRays()) == []
 
 
 def test_tunnelling_prefilter_skips_rays_when_nothing_moved_far():
     class Exploding:
-        def end_of_step_poses(self, frame):
-            raise AssertionError("geometry was queried although nothing moved far")
-
         def crosses(self, *args):
             raise AssertionError("a ray was cast although nothing moved far")
 
