@@ -13,6 +13,8 @@ import numpy as np
 from bench.faults import EXPECTED, FaultInjector
 
 WINDOW = 2  # env steps after the fault step that still count as detecting it
+# A teleport is named by what it is as well as by what it causes: a move no velocity explains.
+ALSO_NAMED: dict[str, frozenset[str]] = {"teleport": frozenset({"kinematics"})}
 
 
 @dataclass
@@ -51,7 +53,10 @@ class Trial:
 
     @property
     def named(self) -> bool:
-        return self.first is not None and self.first["detector"] == self.expected
+        if self.first is None:
+            return False
+        first = self.first["detector"]
+        return first == self.expected or first in ALSO_NAMED.get(self.kind, ())
 
 
 def _guard_view(guard: Any, before: Any, seen: Any) -> dict[str, float]:

@@ -57,11 +57,11 @@ ROBOT_EXPECTED: dict[str, str] = {
     "teleport_floor": "penetration", "teleport_body": "penetration", "kick": "energy",
     "nan_state": "instability", "nan_ctrl": "instability",
 }
-# A teleported geom whose centre ends inside another geom is named tunnelling ("ended
-# inside") when it is thin; both geometric detectors name a teleport correctly.
+# A teleport is named by what it is, a move no velocity explains (kinematics), or by what it
+# causes, an overlap (penetration; tunnelling when a thin geom's centre ended inside another).
 ACCEPTED: dict[str, frozenset[str]] = {
-    "teleport_floor": frozenset({"penetration", "tunnelling"}),
-    "teleport_body": frozenset({"penetration", "tunnelling"}),
+    "teleport_floor": frozenset({"kinematics", "penetration", "tunnelling"}),
+    "teleport_body": frozenset({"kinematics", "penetration", "tunnelling"}),
     "kick": frozenset({"energy"}),
     "nan_state": frozenset({"instability"}),
     "nan_ctrl": frozenset({"instability"}),

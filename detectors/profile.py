@@ -78,7 +78,8 @@ class Profile:
             value = getattr(self, name)
             if value is None and name.startswith("energy"):
                 continue
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (
+                    isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"Profile.{name} must be a finite number > 0, got {value!r}")
 
     def energy_tolerances(self, facts: ModelFacts, exact: bool = False) -> tuple[float, float]:

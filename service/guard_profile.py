@@ -17,6 +17,7 @@ from service.errors import InvalidValue
 FIELD = "guard_profile"
 PROFILE_FIELDS = tuple(f.name for f in fields(Profile))
 TEXT_FIELDS = ("model", "source")
+SWITCH_FIELDS = tuple(f.name for f in fields(Profile) if f.type in ("bool", bool))
 # Calibration runs in the process that creates the run (the API's, for the daemon).
 MAX_CALIBRATE_STEPS = 100_000
 MIN_CALIBRATE_STEPS = 10
@@ -34,7 +35,10 @@ def profile_fields(raw: dict[str, Any], field: str = FIELD) -> dict[str, Any]:
             raise InvalidValue(f"{field}.{name}", value, "must be a string")
         if name == "calibration" and not isinstance(value, dict):
             raise InvalidValue(f"{field}.{name}", value, "must be an object")
-        if isinstance(value, bool):
+        if name in SWITCH_FIELDS:
+            if not isinstance(value, bool):
+                raise InvalidValue(f"{field}.{name}", value, "must be true or false")
+        elif isinstance(value, bool):
             raise InvalidValue(f"{field}.{name}", value, "must be a number, not a boolean")
         try:
             Profile(**{name: value})  # each field alone: the error names that field
