@@ -29,7 +29,7 @@ from detectors.profile import Profile, shipped_profile
 from detectors.rays import MujocoRays
 from detectors.snapshot import Snapshot, SnapshotReader
 from detectors.substeps import SubstepMeter
-from detectors.tunnelling import TunnellingConfig, geoms_to_check, tunnelling
+from detectors.tunnelling import TunnellingConfig, paths_to_cast, tunnelling
 
 ExtraDetector = Callable[[Snapshot | None, Snapshot, Any], list[Violation]]
 
@@ -111,10 +111,22 @@ class DetectorSuite:
         # that each test is one multiply and one dot product with no slicing.
         size = facts.layout[-1]
         self._state_weight = np.zeros(size)
-        self._state_weight[self.instability.state] = self.instability.state_weight
-        self._move_weight = np.zeros(size)
-        self._move_weight[self.tunnelling.positions] = self.tunnelling.inv_jump_sq
-        self._move_weight[~np.isfinite(self._move_weight)] = 0.0
+        if self._on[INSTABILITY]:
+            self._state_weight[self.instability.state] = self.instability.state_weight
+        # Semi-implicit Euler leaves no slack: the displacement errors join the same weighted
+        # norm (a sum <= 1 has every term <= 1). RK4's slack changes every step: own test.
+        kin = self.kinematics
+        checked = self._on[KINEMATICS] and kin.enabled
+        self._kinematics_apart = checked and not exact
+        if checked and exact:
+            self._state_weight[kin.error] = 1.0 / kin.tol**2
+        # Nothing can tunnel (a robot alone on a plane): no poses, no move test.
+        self._tunnels = self._on[TUNNELLING] and bool(self.tunnelling.movable.any())
+        self.reads_poses = self._tunnels or bool(self.extra) or config.keep_all_contacts
+        self._positions = self.tunnelling.positions
+        weight = self.tunnelling.inv_jump_sq.copy()
+        weight[~np.isfinite(weight)] = 0.0
+        self._move_weight = weight
 
     def clean_at_a_glance(self, prev: Snapshot, cur: Snapshot, action: Any,
                           observation: Any, reward: Any) -> bool:
@@ -125,8 +137,7 @@ class DetectorSuite:
         """
         ins, en, kin, on = self.instability, self.energy, self.kinematics, self._on
         now, before = cur.flat, prev.flat
-        delta = now - before
-        if on[INSTABILITY] and not (now * now).dot(self._state_weight) <= 1.0:
+        if not (now * now).dot(self._state_weight) <= 1.0:
             return False
         deep = cur.max_depth > self.contact_floor
         if deep and on[PENETRATION]:
@@ -136,17 +147,20 @@ class DetectorSuite:
         # Summed over all geoms, squared moves weighted by 1/trigger^2 <= 1 => no geom moved
         # farther than its trigger. Many-geom models often fail that sum; then the exact
         # per-geom test decides, which also looks at contacts a centre may have sunk through.
-        if on[TUNNELLING] and (deep or not (delta * delta).dot(self._move_weight) <= 1.0) and (
-                geoms_to_check(prev, cur, self.tunnelling).size):
-            return False
-        if on[KINEMATICS] and kin.enabled and not (
+        if self._tunnels:
+            moved = now[self._positions] - before[self._positions]
+            if (deep or not (moved * moved).dot(self._move_weight) <= 1.0) and (
+                    paths_to_cast(prev, cur, self.tunnelling) is not None):
+                return False
+        if self._kinematics_apart and not (
                 np.abs(now[kin.error]) <= kin.tol + SLACK_SCALE * now[kin.slack]).all():
             return False
         if on[ENERGY]:
             if en.metered:
                 work = float(now[en.work_at])
             else:
-                work = float((now[en.force] * en.work_gear).dot(delta[en.work_index]))
+                index = en.work_index
+                work = float((now[en.force] * en.work_gear).dot(now[index] - before[index]))
             residual = cur.energy - prev.energy - work
             if not residual <= (en.reset_tol_j if prev.after_reset else en.tol_j):
                 return False
@@ -219,7 +233,7 @@ class PhysicsGuard(gym.Wrapper):
             KinematicsConfig.build(self.facts, profile, model, metered), metered,
             self.meter.exact)
         self._reader = SnapshotReader(model, data, contact_floor=self.suite.contact_floor,
-                                      meter=self.meter)
+                                      meter=self.meter, poses=self.suite.reads_poses)
         self.frame = 0
         self.snapshot: Snapshot | None = None
         self.counts: Counter[str] = Counter()

@@ -14,6 +14,7 @@ rest out of its candidates.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import mujoco
@@ -39,12 +40,37 @@ def castable(model: mujoco.MjModel) -> NDArray[np.bool_]:
 
 
 class RayCaster(Protocol):
-    """The geometry query the tunnelling detector needs, answered behind the adapter."""
+    """The geometry queries the tunnelling detector needs, answered behind the adapter."""
 
     def crosses(self, geom: int, start: NDArray[np.float64], end: NDArray[np.float64]) -> float:
         """Fraction in [0, 1] along start -> end (in `geom`'s own frame) where the segment
         meets geom's surface, or -1 when it does not."""
         ...
+
+    def depth_inside(self, geom: int, point: NDArray[np.float64]) -> float:
+        """How far inside geom's surface `point` (in geom's own frame) lies; <= 0 outside,
+        and 0 where the geom's type has no such query (meshes)."""
+        ...
+
+
+def depth_inside(kind: int, size: NDArray[np.float64], p: NDArray[np.float64]) -> float:
+    """Distance from p to the surface of a primitive when p is inside it (<= 0 outside)."""
+    x, y, z = float(p[0]), float(p[1]), float(p[2])
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(size[0]) - math.sqrt(x * x + y * y + z * z)
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        axial = max(abs(z) - float(size[1]), 0.0)
+        return float(size[0]) - math.sqrt(x * x + y * y + axial * axial)
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return min(float(size[0]) - math.hypot(x, y), float(size[1]) - abs(z))
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return min(float(size[0]) - abs(x), float(size[1]) - abs(y), float(size[2]) - abs(z))
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        # the scaled radius, back in lengths by the smallest semi-axis: exact on a sphere,
+        # never more than the true depth elsewhere
+        r = math.sqrt((x / size[0]) ** 2 + (y / size[1]) ** 2 + (z / size[2]) ** 2)
+        return (1.0 - r) * float(min(size[0], size[1], size[2]))
+    return 0.0
 
 
 class MujocoRays:
@@ -73,3 +99,9 @@ class MujocoRays:
             x = mujoco.mju_rayGeom(self._origin, self._identity, self._size[geom], start,
                                    end - start, kind)
         return x if 0.0 <= x <= 1.0 else -1.0
+
+    def depth_inside(self, geom: int, point: NDArray[np.float64]) -> float:
+        kind = int(self._type[geom])
+        if kind not in _PRIMITIVES:
+            return 0.0
+        return depth_inside(kind, self._size[geom], point)

@@ -166,17 +166,22 @@ class SnapshotReader:
 
     `contact_floor`: contacts no deeper than this (m) are left out of the snapshot, since no
     detector looks at them; the deepest contact is always reported in `max_depth`. `meter`:
-    the substep meter stepping this data, if its env could be metered.
+    the substep meter stepping this data, if its env could be metered. `poses=False`: no
+    detector reads body or geom poses (nothing can tunnel), so the end-of-step kinematics are
+    not computed and the snapshot holds MjData's own, a substep old.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
-                 contact_floor: float = -math.inf, meter: SubstepMeter | None = None) -> None:
+                 contact_floor: float = -math.inf, meter: SubstepMeter | None = None,
+                 poses: bool = True) -> None:
         self._model = model
         self._data = data
         self._energy = data.energy
+        self._qpos = data.qpos
         # End-of-step kinematics on a private MjData: the live one is only read.
-        self._scratch = mujoco.MjData(model)
-        pose = self._scratch
+        self._scratch = mujoco.MjData(model) if poses else None
+        pose = self._scratch if self._scratch is not None else data
+        self._pose_qpos = pose.qpos
         nlin = linear_coordinates(model)[0].size
         if meter is not None and meter.installed:
             metered = meter.out
@@ -219,11 +224,12 @@ class SnapshotReader:
         mujoco.mj_energyPos(m, d)
         mujoco.mj_energyVel(m, d)
         pose = self._scratch
-        pose.qpos[:] = d.qpos
-        if self._mocap:
-            pose.mocap_pos[:] = d.mocap_pos
-            pose.mocap_quat[:] = d.mocap_quat
-        mujoco.mj_kinematics(m, pose)
+        if pose is not None:
+            self._pose_qpos[:] = self._qpos
+            if self._mocap:
+                pose.mocap_pos[:] = d.mocap_pos
+                pose.mocap_quat[:] = d.mocap_quat
+            mujoco.mj_kinematics(m, pose)
         flat = np.concatenate(self._parts)
         depth, geom, exclude, max_depth = _EMPTY_F, _EMPTY_G, _EMPTY_I, 0.0
         if d.ncon:

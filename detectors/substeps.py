@@ -56,6 +56,20 @@ def linear_coordinates(model: mujoco.MjModel) -> tuple[NDArray[np.intp], NDArray
     return np.array(qpos, dtype=np.intp), np.array(dof, dtype=np.intp)
 
 
+def _stacked(first: NDArray[np.float64], second: NDArray[np.float64]
+             ) -> NDArray[np.float64] | None:
+    """A read-only (2, n) view whose rows are `first` and `second`, when both lie in one
+    buffer at a whole number of elements apart; None otherwise."""
+    if first.shape != second.shape or first.ndim != 1 or first.strides != (8,):
+        return None
+    gap = second.__array_interface__["data"][0] - first.__array_interface__["data"][0]
+    if gap <= 0 or gap % 8:
+        return None
+    view = np.lib.stride_tricks.as_strided(first, shape=(2, first.size), strides=(gap, 8),
+                                           writeable=False)
+    return view if np.array_equal(view[1], second) and np.shares_memory(view, second) else None
+
+
 def _gymnasium_stepper() -> Any:
     try:
         from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
@@ -81,6 +95,10 @@ class SubstepMeter:
         self.out[0] = np.nan
         self._err = self.out[1 : 1 + n]
         self._slack = self.out[1 + n :]
+        # MjData never reallocates its arrays: views taken once (each access makes a new one)
+        self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl
+        self._frc, self._cfrc, self._gc = data.qfrc_actuator, data.qfrc_constraint, (
+            data.qfrc_gravcomp)
         self._q_start = np.zeros(model.nq)
         self._v_sum = np.zeros(model.nv)
         self._v_prev = np.zeros(model.nv)
@@ -88,6 +106,16 @@ class SubstepMeter:
         self._dv_sum = np.zeros(model.nv)
         self._power = 0.0
         self._substeps = 0
+        # Work rows recorded per substep: one dot of [qfrc_actuator; qfrc_constraint] with
+        # qvel when MjData's arena holds the two at a fixed stride (it does: same-size arrays
+        # in one aligned block), so a substep costs two numpy calls, not three.
+        self._force_rows = _stacked(data.qfrc_actuator, data.qfrc_constraint)
+        self._powers = np.zeros((8, 2))
+        self._power_rows = list(self._powers)  # row views, made once
+        # Coordinates stored in order (no free or ball joint): slices instead of gathers.
+        nq, nv = model.nq, model.nv
+        self._plain = (n == nq == nv and bool((self.lin_qpos == np.arange(nq)).all())
+                       and bool((self.lin_dof == np.arange(nv)).all()))
         gravcomp = bool(model.ngravcomp) if hasattr(model, "ngravcomp") else bool(
             model.body_gravcomp.any())
         routed = model.jnt_actgravcomp[model.dof_jntid].astype(bool) if model.nv else None
@@ -125,8 +153,7 @@ class SubstepMeter:
         self._substeps = 0
 
     def _open(self) -> None:
-        d = self._data
-        np.copyto(self._q_start, d.qpos)
+        np.copyto(self._q_start, self._qpos)
         self._v_sum.fill(0.0)
         self._dv_sum.fill(0.0)
         self._power = 0.0
@@ -136,10 +163,10 @@ class SubstepMeter:
         m, d = self._model, self._data
         if self._substeps == 0:
             self._open()
-        d.ctrl[:] = ctrl
-        frc, cfrc, qvel, v_sum = d.qfrc_actuator, d.qfrc_constraint, d.qvel, self._v_sum
+        self._ctrl[:] = ctrl
+        frc, cfrc, qvel, v_sum = self._frc, self._cfrc, self._qvel, self._v_sum
         power = self._power
-        gc, gc_weight = d.qfrc_gravcomp, self._gravcomp_weight
+        gc, gc_weight = self._gc, self._gravcomp_weight
         step = mujoco.mj_step
         if self._rk4:
             v_prev, dv, dv_sum = self._v_prev, self._dv, self._dv_sum
@@ -156,6 +183,16 @@ class SubstepMeter:
                 np.subtract(qvel, v_prev, out=dv)
                 np.abs(dv, out=dv)
                 dv_sum += dv
+        elif self._force_rows is not None and gc_weight is None:
+            rows = self._force_rows
+            if len(self._power_rows) < n_frames:
+                self._powers = np.zeros((n_frames, 2))
+                self._power_rows = list(self._powers)
+            for out in self._power_rows[:n_frames]:
+                step(m, d)
+                np.dot(rows, qvel, out=out)
+                v_sum += qvel
+            power += float(self._powers[:n_frames].sum())
         else:
             for _ in range(n_frames):
                 step(m, d)
@@ -176,13 +213,19 @@ class SubstepMeter:
             self._slack.fill(0.0)
             return
         h, lq, lv = self._h, self.lin_qpos, self.lin_dof
-        d = self._data
+        qpos = self._qpos
         self.out[0] = h * self._power
-        moved = d.qpos[lq] - self._q_start[lq]
+        self._substeps = 0
+        if self._plain and not self._rk4:
+            err = self._err
+            np.subtract(qpos, self._q_start, out=err)
+            self._v_sum *= h
+            err -= self._v_sum
+            return
+        moved = qpos[lq] - self._q_start[lq]
         if self._rk4:
             mean = 0.5 * self._v_sum[lv]
             np.multiply(self._dv_sum[lv], 0.5 * h, out=self._slack)
         else:
             mean = self._v_sum[lv]
         np.subtract(moved, h * mean, out=self._err)
-        self._substeps = 0

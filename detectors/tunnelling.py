@@ -12,14 +12,14 @@ Two cheap prefilters decide when anything is cast: a centre can only pass throug
 it moved farther than that geom is thick (twice the thinnest half-extent among its
 candidates), whatever its own size or its acceleration, and it can only end inside a geom if
 its contact, plus how far it moved in the step (MuJoCo's contact list is a substep old, a
-whole step at frame_skip 1), is as deep as its own half-extent (soft contact letting it sink
-in). A crossing counts when the centre went on past the surface by at least half the other
-geom's half-extent (halfway to its core, from where MuJoCo may push it out the far side; a
-millimetre geom grazing into a thick one does not), which a centre that passed clean through
-always has. Models whose soft contacts let a centre sink into another geom in clean running
-(Pusher's wrist into the object) get a calibrated `tunnelling_sink_scale` > 1 on that
-distance. By default only pairs from different kinematic trees are candidates
-(Profile.tunnelling_self).
+whole step at frame_skip 1), is as deep as its own half-extent plus the pass depth below
+(soft contact letting it sink in). A crossing counts when the centre went on past the
+surface, or ended inside, by at least half the other geom's half-extent (halfway to its
+core, from where MuJoCo may push it out the far side; a millimetre geom grazing into a thick
+one does not), which a centre that passed clean through always has. Models whose soft
+contacts let a centre sink into another geom in clean running (Pusher's wrist into the
+object) get a calibrated `tunnelling_sink_scale` > 1 on that distance. By default only
+pairs from different kinematic trees are candidates (Profile.tunnelling_self).
 Planes and height fields are half-spaces that nothing jumps over: how deep a body goes into
 them is the penetration detector's measure. Geoms without a ray query (sdf) are never
 candidates (detectors/rays.py).
@@ -28,6 +28,7 @@ candidates (detectors/rays.py).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,9 +56,10 @@ class TunnellingConfig:
     pass_depth: NDArray[np.float64]  # per geom h: how far past h's surface a crossing goes
     movable: NDArray[np.bool_]
     candidate: NDArray[np.bool_]  # geom x geom: can g1's centre be tested against g2
-    candidates: tuple[NDArray[np.int32], ...]
+    candidate_ptr: NDArray[np.intp]  # the same as rows of a sparse matrix: g's candidates
+    candidate_idx: NDArray[np.intp]  # are candidate_idx[candidate_ptr[g]:candidate_ptr[g+1]]
     geom_labels: tuple[str, ...]
-    rbound: NDArray[np.float64]  # bounding-sphere radius per geom
+    rbound_sq: NDArray[np.float64]  # squared bounding-sphere radius per geom
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> TunnellingConfig:
@@ -66,22 +68,26 @@ class TunnellingConfig:
         pairs = facts.collide & solid[None, :]
         if not profile.tunnelling_self:
             pairs = pairs & ~facts.same_tree
-        candidates = tuple(np.flatnonzero(pairs[g]).astype(np.int32)
-                           for g in range(facts.ngeom))
+        candidates = [np.flatnonzero(pairs[g]) for g in range(facts.ngeom)]
         active = facts.geom_movable & np.array([c.size > 0 for c in candidates], dtype=bool)
+        candidates = [c if active[g] else c[:0] for g, c in enumerate(candidates)]
         # To pass through h, g's centre must cover at least h's thickness in the step.
         jump = np.array([2.0 * float(thick[c].min()) if c.size else np.inf
                          for c in candidates])
         jump_sq = np.where(active, jump**2, np.inf)
         cut = facts.layout
         pairs &= active[:, None]
-        enter = np.where(pairs, thick[:, None], np.inf)
+        passing = profile.tunnelling_sink_scale * pass_depths(facts)
+        # g's centre can be `passing` inside h once the contact is that much deeper than g's
+        # own half-extent
+        enter = np.where(pairs, thick[:, None] + passing[None, :], np.inf)
         # Contacts are a substep old: copy those within half a half-extent of entering too.
         floor = 0.5 * float(enter.min()) if enter.size else np.inf
+        ptr = np.concatenate(([0], np.cumsum([c.size for c in candidates]))).astype(np.intp)
+        idx = (np.concatenate(candidates) if candidates else np.zeros(0)).astype(np.intp)
         return cls(jump_sq, np.repeat(1.0 / jump_sq, 3), slice(cut[7], cut[8]),
-                   slice(cut[8], cut[9]), floor, thick, enter,
-                   profile.tunnelling_sink_scale * pass_depths(facts), active, pairs,
-                   candidates, facts.geom_labels, facts.geom_rbound)
+                   slice(cut[8], cut[9]), floor, thick, enter, passing, active, pairs, ptr,
+                   idx, facts.geom_labels, facts.geom_rbound**2)
 
 
 def pass_depths(facts: ModelFacts) -> NDArray[np.float64]:
@@ -89,23 +95,71 @@ def pass_depths(facts: ModelFacts) -> NDArray[np.float64]:
     return 0.5 * facts.geom_thickness
 
 
-def geoms_to_check(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> NDArray[np.intp]:
-    moved = cur.flat[cfg.positions] - prev.flat[cfg.positions]
-    moved *= moved
-    if (moved * cfg.inv_jump_sq).max() > 1.0 / 3.0:  # see DetectorSuite.clean_at_a_glance
-        check = moved.reshape(-1, 3).sum(axis=1) > cfg.jump_sq
-    elif cur.max_depth >= cfg.min_thickness:
-        check = np.zeros(len(cfg.jump_sq), dtype=bool)
-    else:
-        return _NONE
+class Paths(NamedTuple):
+    """The (mover, candidate) pairs whose centre path comes within the candidate's bounding
+    sphere, with the path's ends in the candidate's own frame."""
+
+    movers: NDArray[np.intp]
+    others: NDArray[np.intp]
+    start: NDArray[np.float64]  # (k, 3)
+    end: NDArray[np.float64]
+
+
+def _jump_pairs(moved_sq: NDArray[np.float64], cfg: TunnellingConfig
+                ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(mover, candidate) for every geom that moved farther than a candidate is thick."""
+    movers = np.flatnonzero(moved_sq > cfg.jump_sq)
+    if not movers.size:
+        return _NONE, _NONE
+    lo, hi = cfg.candidate_ptr[movers], cfg.candidate_ptr[movers + 1]
+    count = hi - lo
+    # the candidates of each mover, one flat array (CSR rows gathered without a loop)
+    flat = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+    others = cfg.candidate_idx[flat]
+    rows = np.repeat(movers, count)
+    thin = 4.0 * cfg.geom_thickness[others] ** 2 < moved_sq[rows]
+    return rows[thin], others[thin]
+
+
+def _contact_pairs(moved_sq: NDArray[np.float64], cur: Snapshot, cfg: TunnellingConfig
+                   ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(mover, candidate) for every contact deep enough for the mover's centre to be in."""
+    depth, geom = cur.active_contacts
+    if not depth.size:
+        return _NONE, _NONE
+    g = np.concatenate((geom[:, 0], geom[:, 1]))
+    h = np.concatenate((geom[:, 1], geom[:, 0]))
+    # MuJoCo's contact list is a substep old: the step's move makes up for the lag
+    deep = np.tile(depth, 2) + np.sqrt(moved_sq[g]) >= cfg.enter_depth[g, h]
+    return g[deep].astype(np.intp), h[deep].astype(np.intp)
+
+
+def paths_to_cast(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> Paths | None:
+    """What a ray must decide, or None when no centre can have crossed anything."""
+    pos0, pos1 = prev.geom_pos, cur.geom_pos
+    moved = pos1 - pos0
+    moved_sq = np.einsum("ki,ki->k", moved, moved)
+    movers, others = _jump_pairs(moved_sq, cfg)
     if cur.max_depth >= cfg.min_thickness:
-        depth, geom = cur.active_contacts
-        g1, g2 = geom[:, 0], geom[:, 1]
-        step = np.sqrt(moved.reshape(-1, 3).sum(axis=1))
-        check[g1[depth + step[g1] >= cfg.enter_depth[g1, g2]]] = True
-        check[g2[depth + step[g2] >= cfg.enter_depth[g2, g1]]] = True
-    check &= cfg.movable
-    return np.flatnonzero(check)
+        sunk, into = _contact_pairs(moved_sq, cur, cfg)
+        if sunk.size:
+            movers, others = np.concatenate((movers, sunk)), np.concatenate((others, into))
+    if not movers.size:
+        return None
+    mat0, mat1 = prev.geom_mat, cur.geom_mat
+    # All paths at once, each in the candidate's own frame: where the centre was relative to
+    # it, and where it is now. A path that stays outside the candidate's bounding sphere
+    # cannot meet its surface.
+    a = np.einsum("kji,kj->ki", mat0[others].reshape(-1, 3, 3), pos0[movers] - pos0[others])
+    b = np.einsum("kji,kj->ki", mat1[others].reshape(-1, 3, 3), pos1[movers] - pos1[others])
+    ab = b - a
+    t = np.clip(-np.einsum("ki,ki->k", a, ab) / np.maximum(
+        np.einsum("ki,ki->k", ab, ab), 1e-300), 0.0, 1.0)
+    near = a + t[:, None] * ab
+    close = np.flatnonzero(np.einsum("ki,ki->k", near, near) <= cfg.rbound_sq[others])
+    if not close.size:
+        return None
+    return Paths(movers[close], others[close], a[close], b[close])
 
 
 def tunnelling(
@@ -114,60 +168,43 @@ def tunnelling(
 ) -> list[Violation]:
     if prev is None:
         return []
-    check = geoms_to_check(prev, cur, cfg)
-    if not check.size:
+    paths = paths_to_cast(prev, cur, cfg)
+    if paths is None:
         return []
-    pos0, mat0 = prev.geom_pos, prev.geom_mat
-    pos1, mat1 = cur.geom_pos, cur.geom_mat
-    _, touching = cur.active_contacts
-    distance = np.sqrt(((pos1[check] - pos0[check]) ** 2).sum(axis=1))
-    # Only geoms it could have jumped clean over (thinner than the move), or that it touches
-    # now (it may have sunk into them), can have been crossed: (checked geom, candidate).
-    eligible = cfg.candidate[check] & (2.0 * cfg.geom_thickness[None, :] < distance[:, None])
-    if touching.size:
-        rows = {int(g): i for i, g in enumerate(check)}
-        for g1, g2 in touching:
-            for g, h in ((int(g1), int(g2)), (int(g2), int(g1))):
-                if g in rows and cfg.candidate[g, h]:
-                    eligible[rows[g], h] = True
-    best: dict[int, tuple[float, int]] = {}
-    rows, others = np.nonzero(eligible)
-    if rows.size:
-        movers = check[rows]
-        # All (mover, candidate) paths at once, each in the candidate's own frame: where the
-        # centre was relative to it, and where it is now. A path that stays outside the
-        # candidate's bounding sphere cannot meet its surface, and casts nothing.
-        a = np.einsum("kji,kj->ki", mat0[others].reshape(-1, 3, 3), pos0[movers] - pos0[others])
-        b = np.einsum("kji,kj->ki", mat1[others].reshape(-1, 3, 3), pos1[movers] - pos1[others])
-        ab = b - a
-        t = np.clip(-np.einsum("ki,ki->k", a, ab) / np.maximum(
-            np.einsum("ki,ki->k", ab, ab), 1e-300), 0.0, 1.0)
-        near = a + t[:, None] * ab
-        length = np.sqrt(np.einsum("ki,ki->k", ab, ab))
-        for k in np.flatnonzero(np.einsum("ki,ki->k", near, near) <= cfg.rbound[others] ** 2):
-            h, g = int(others[k]), int(movers[k])
-            x = rays.crosses(h, a[k], b[k])
-            # on past the surface far enough to be a crossing, not a graze
-            if x >= 0.0 and (1.0 - x) * length[k] >= cfg.pass_depth[h] and (
-                    g not in best or x < best[g][0]):
-                best[g] = (x, h)
-    found: list[Violation] = []
-    for row, g in enumerate(check):
-        if int(g) not in best:
+    best: dict[int, tuple[float, int, float]] = {}
+    length = np.sqrt(((paths.end - paths.start) ** 2).sum(axis=1))
+    for k, (g, h) in enumerate(zip(paths.movers.tolist(), paths.others.tolist(), strict=True)):
+        x = rays.crosses(h, paths.start[k], paths.end[k])
+        # on past the surface far enough to be a crossing, not a graze; or ended deep
+        # inside, however slowly it crept in
+        if x >= 0.0 and (1.0 - x) * length[k] >= cfg.pass_depth[h]:
+            past = (1.0 - x) * float(length[k])
+        elif rays.depth_inside(h, paths.end[k]) >= cfg.pass_depth[h]:
+            x, past = 1.0, rays.depth_inside(h, paths.end[k])
+        else:
             continue
-        fraction, hit = best[int(g)]
-        start, end, moved = pos0[g], pos1[g], float(distance[row])
+        if g not in best or x < best[g][0]:
+            best[g] = (x, h, past)
+    pos0, pos1 = prev.geom_pos, cur.geom_pos
+    found: list[Violation] = []
+    for g in sorted(best):
+        fraction, hit, past = best[g]
+        start, end = pos0[g], pos1[g]
+        moved = float(np.linalg.norm(end - start))
         name, other = cfg.geom_labels[g], cfg.geom_labels[hit]
         found.append(Violation(
             detector=TUNNELLING,
             frame=cur.frame,
-            # 1 + how far past the surface the centre went, in units of its own half-extent.
-            severity=1.0 + max((1.0 - fraction) * moved / cfg.geom_thickness[g], 1e-9),
+            # how far past the surface the centre went, in units of the crossing's pass depth
+            severity=max(past / float(cfg.pass_depth[hit]), 1.0 + 1e-9),
             message=(f"{name} moved {moved:.4f} m and its centre's path crossed {other} "
-                     f"at {fraction:.0%} of the step"),
+                     f"at {fraction:.0%} of the step, ending {past * 1000:.1f} mm past its "
+                     "surface" if fraction < 1.0 else
+                     f"{name} moved {moved:.4f} m and its centre ended {past * 1000:.1f} mm "
+                     f"inside {other}"),
             evidence={"geom": int(g), "geom_label": name, "other": hit, "other_label": other,
                       "fraction": fraction, "start": start, "end": end, "distance_m": moved,
-                      "past_surface_m": (1.0 - fraction) * moved,
+                      "past_surface_m": past,
                       "pass_depth_m": float(cfg.pass_depth[hit])},
         ))
     return found

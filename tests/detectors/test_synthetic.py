@@ -175,6 +175,9 @@ class SlabRays:
                 return t
         return -1.0
 
+    def depth_inside(self, geom, point):
+        return 0.005 - abs(point[0]) if geom == 1 else 0.0
+
 
 WALL_AT = 0.3
 
@@ -185,12 +188,12 @@ def _ball_tunnelling_cfg():
     cut = snapshot_layout(1, 1, 0, 0, 2, 2)
     thick = np.array([0.02, 0.005])
     candidate = np.array([[False, True], [False, False]])
-    enter = np.where(candidate, thick[:, None], np.inf)
+    passing = 0.5 * thick
+    enter = np.where(candidate, thick[:, None] + passing[None, :], np.inf)
     return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
-                            slice(cut[8], cut[9]), 0.01, thick, enter, 0.5 * thick,
-                            np.array([True, False]), candidate,
-                            (np.array([1], np.int32), np.array([], np.int32)),
-                            ("ball", "wall"), np.array([0.02, 0.7]))
+                            slice(cut[8], cut[9]), 0.01, thick, enter, passing,
+                            np.array([True, False]), candidate, np.array([0, 1, 1]),
+                            np.array([1]), ("ball", "wall"), np.array([0.02, 0.7]) ** 2)
 
 
 def _ball_at(x, frame=1, depth=()):
@@ -209,7 +212,8 @@ def test_tunnelling_flags_a_jump_through_the_wall():
 
 def test_tunnelling_flags_a_slow_sink_into_the_wall_from_a_stale_contact():
     """The ball's centre enters the wall with a small step; MuJoCo's contact list, a substep
-    old, shows 19 mm, under the ball's 20 mm half-extent: the step's move makes up for it."""
+    old, shows 19 mm, under the 22.5 mm at which its centre would be halfway in: the step's
+    move makes up for it."""
     found = tunnelling(_ball_at(0.2942), _ball_at(0.299, depth=[0.0192]), None,
                        _ball_tunnelling_cfg(), SlabRays())
     assert [v.detector for v in found] == ["tunnelling"]
@@ -220,6 +224,15 @@ def test_tunnelling_ignores_a_graze_into_the_surface():
     """The centre ends 0.5 mm inside the wall's surface: not halfway to its core."""
     assert tunnelling(_ball_at(0.2942), _ball_at(0.2955, depth=[0.0205]), None,
                       _ball_tunnelling_cfg(), SlabRays()) == []
+
+
+def test_tunnelling_flags_a_centre_creeping_deep_into_the_wall():
+    """Already inside, moving 1 mm a step: no surface crossed in this step, but the centre
+    now sits 4 mm deep in a 5 mm half-thickness wall."""
+    found = tunnelling(_ball_at(0.298), _ball_at(0.299, depth=[0.024]), None,
+                       _ball_tunnelling_cfg(), SlabRays())
+    assert [v.detector for v in found] == ["tunnelling"]
+    assert math.isclose(found[0].evidence["past_surface_m"], 0.004, rel_tol=1e-6)
 
 
 def test_tunnelling_uses_motion_relative_to_the_other_geom():
@@ -241,6 +254,8 @@ def test_tunnelling_prefilter_skips_rays_when_nothing_moved_far():
     class Exploding:
         def crosses(self, *args):
             raise AssertionError("a ray was cast although nothing moved far")
+
+        depth_inside = crosses
 
     assert tunnelling(_ball_at(0.25), _ball_at(0.252), None, _ball_tunnelling_cfg(),
                       Exploding()) == []
