@@ -111,7 +111,10 @@ def _velocity_limits(model: mujoco.MjModel) -> NDArray[np.float64]:
     """Per dof: a speed no simulation of this model reaches unless it is blowing up.
 
     Linear dofs: crossing the whole model (stat.extent) within one timestep; angular dofs: a
-    full turn within one timestep, beyond which the integrator cannot resolve the motion.
+    quarter turn within one timestep, beyond which the integrator cannot resolve the motion
+    (clean random running on the 55 corpus models peaks at 0.7 rad per timestep, a 2 cm
+    cube spun by its own motor; a kick that spins a 5 g finger at 2 rad per timestep makes
+    its limit and contact forces do thousands of joules of meaningless work).
     """
     h = model.opt.timestep
     jtype = model.jnt_type[model.dof_jntid]
@@ -119,7 +122,7 @@ def _velocity_limits(model: mujoco.MjModel) -> NDArray[np.float64]:
     for j in np.flatnonzero(model.jnt_type == mujoco.mjtJoint.mjJNT_FREE):
         adr = model.jnt_dofadr[j]
         linear[adr : adr + 3] = True
-    return np.where(linear, max(model.stat.extent, 1.0) / h, 2 * math.pi / h)
+    return np.where(linear, max(model.stat.extent, 1.0) / h, 0.5 * math.pi / h)
 
 
 def _actuator_joints(model: mujoco.MjModel) -> tuple[tuple[int, float], ...]:

@@ -6,18 +6,19 @@ Two measures need the substeps themselves:
 - Work. Forces change within the step (a stiff position servo, a muscle, a filter's
   activation), so end-of-step force times displacement misses by hundreds of joules on a
   stiff arm. In generalized coordinates the work of every transmission (joint, free joint,
-  joint in parent, tendon, site, slider-crank, body) is one dot product: after each substep,
-  h * qfrc_actuator . qvel, the actuator force that mj_step applied against the velocity that
-  moved the positions (semi-implicit Euler and the implicit integrators update
-  q += h * v_new). Gravity compensation (qfrc_gravcomp) is work from outside the model's
-  energy too and is added, unless the joint routes it through the actuators already. With
-  those integrators the constraint forces (contacts, joint limits, equality constraints, a
-  weld to a mocap body) are the ones the step applied too, so their work is added as well:
-  what soft contacts and limits store and give back, and what a mocap body drags in, is
-  then accounted for, and dE - W is the integrator's own error plus whatever changed the
-  state with no force doing it (measured <= 0.6 J over 20 robot models). RK4 leaves only its
-  last stage's forces in MjData: there the constraint work is not metered (`exact` False)
-  and the energy detector's tolerance has to absorb what soft constraints store.
+  joint in parent, tendon, site, slider-crank, body) is one dot product per substep:
+  h * qfrc_actuator . (v_before + v_after) / 2, the actuator force that mj_step applied
+  against the mean velocity of the substep, which is what changes the kinetic energy.
+  Gravity compensation (qfrc_gravcomp) is work from outside the model's energy too and is
+  added, unless the joint routes it through the actuators already. With semi-implicit Euler
+  and the implicit integrators the constraint forces (contacts, joint limits, equality
+  constraints, a weld to a mocap body) are the ones the step applied too, so their work is
+  added as well: what soft contacts and limits store and give back, and what a mocap body
+  drags in, is then accounted for, and dE - W is the integrator's own error plus whatever
+  changed the state with no force doing it (p99.9 below 0.6 J on 54 of the 55 corpus models
+  under random actions, bench/robots). RK4 leaves only its last stage's forces in MjData:
+  there the constraint work is not metered (`exact` False) and the energy detector's
+  tolerance has to absorb what soft constraints store.
 - Kinematic consistency. The same integrators make q_end - q_start equal h * sum(v_new) on
   every hinge, slide and free-joint translation, to rounding; a change of position that no
   velocity explains is a teleport (a bad state restore, a write into qpos). RK4 moves with its
@@ -80,7 +81,16 @@ def _gymnasium_stepper() -> Any:
 
 class SubstepMeter:
     """Meters one (model, data) pair. `out` is work (J) | displacement error | slack, one
-    array updated in place at `finish()`, so that a snapshot reader can keep a view of it."""
+    array updated in place at `finish()`, so that a snapshot reader can keep a view of it.
+
+    A substep costs two copies: the velocity it ended with and the forces it applied (the
+    [qfrc_actuator; qfrc_constraint] rows, one strided view of MjData's arena, plus
+    qfrc_gravcomp where it counts). Work and velocity sums are formed once, at `finish`.
+    Work over a substep is the trapezoid h * f . (v_before + v_after) / 2: it is what moves
+    the kinetic energy, and it stays right for impulsive forces (a contact or joint limit
+    that reverses a velocity does no work; h * f . v_after would credit it twice the body's
+    kinetic energy and hide a kick of the same step).
+    """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self._model = model
@@ -90,41 +100,51 @@ class SubstepMeter:
         # Every force the step applied is metered: dE - W is integration error and tampering.
         self.exact = not self._rk4
         self.lin_qpos, self.lin_dof = linear_coordinates(model)
-        n = self.lin_qpos.size
+        n, nq, nv = self.lin_qpos.size, model.nq, model.nv
         self.out = np.zeros(1 + 2 * n)
         self.out[0] = np.nan
         self._err = self.out[1 : 1 + n]
         self._slack = self.out[1 + n :]
         # MjData never reallocates its arrays: views taken once (each access makes a new one)
         self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl
-        self._frc, self._cfrc, self._gc = data.qfrc_actuator, data.qfrc_constraint, (
-            data.qfrc_gravcomp)
-        self._q_start = np.zeros(model.nq)
-        self._v_sum = np.zeros(model.nv)
-        self._v_prev = np.zeros(model.nv)
-        self._dv = np.zeros(model.nv)
-        self._dv_sum = np.zeros(model.nv)
-        self._power = 0.0
+        self._q_start = np.zeros(nq)
+        rows = _stacked(data.qfrc_actuator, data.qfrc_constraint)
+        if rows is None:  # not one arena block: copy the two arrays apart
+            rows = np.zeros((2, nv))
+            self._apart: tuple[NDArray[np.float64], ...] = (data.qfrc_actuator,
+                                                              data.qfrc_constraint)
+        else:
+            self._apart = ()
+        self._rows = rows
+        gravcomp = bool(model.body_gravcomp.any())
+        routed = model.jnt_actgravcomp[model.dof_jntid].astype(bool) if nv else np.zeros(0)
+        # Gravity compensation on joints that route it through qfrc_actuator is counted there.
+        self._gravcomp = data.qfrc_gravcomp if gravcomp and not routed.all() else None
+        self._gravcomp_mask = (~routed).astype(np.float64)
+        self._capacity = 0
+        self._grow(8)
         self._substeps = 0
-        # Work rows recorded per substep: one dot of [qfrc_actuator; qfrc_constraint] with
-        # qvel when MjData's arena holds the two at a fixed stride (it does: same-size arrays
-        # in one aligned block), so a substep costs two numpy calls, not three.
-        self._force_rows = _stacked(data.qfrc_actuator, data.qfrc_constraint)
-        self._powers = np.zeros((8, 2))
-        self._power_rows = list(self._powers)  # row views, made once
+        self._fresh: dict[int, NDArray[np.float64]] = {}  # substep -> velocity it began with
         # Coordinates stored in order (no free or ball joint): slices instead of gathers.
-        nq, nv = model.nq, model.nv
         self._plain = (n == nq == nv and bool((self.lin_qpos == np.arange(nq)).all())
                        and bool((self.lin_dof == np.arange(nv)).all()))
-        gravcomp = bool(model.ngravcomp) if hasattr(model, "ngravcomp") else bool(
-            model.body_gravcomp.any())
-        routed = model.jnt_actgravcomp[model.dof_jntid].astype(bool) if model.nv else None
-        # Gravity compensation on joints that route it through qfrc_actuator is counted there.
-        self._gravcomp_weight: NDArray[np.float64] | None = None
-        if gravcomp and routed is not None and not routed.all():
-            self._gravcomp_weight = (~routed).astype(np.float64)
         self.installed = False
         self.reason = "not installed"
+
+    def _grow(self, capacity: int) -> None:
+        nv = self._model.nv
+        old_v = getattr(self, "_velocity", None)
+        old_f = getattr(self, "_force", None)
+        self._velocity = np.zeros((capacity + 1, nv))
+        self._force = np.zeros((capacity, 3, nv))
+        if old_v is not None and old_f is not None:
+            self._velocity[: old_v.shape[0]] = old_v
+            self._force[: old_f.shape[0]] = old_f
+        # row views made once: indexing a row costs as much as the copy into it
+        self._velocity_rows = list(self._velocity)
+        self._force_rows = [f[:2] for f in self._force]
+        self._gravcomp_rows = [f[2] for f in self._force]
+        self._capacity = capacity
 
     def install(self, env: Any) -> bool:
         """Step `env` (a gymnasium MujocoEnv, wrapped or not) through this meter."""
@@ -152,80 +172,87 @@ class SubstepMeter:
         """Start metering a new env step (the next simulate call opens it)."""
         self._substeps = 0
 
-    def _open(self) -> None:
-        np.copyto(self._q_start, self._qpos)
-        self._v_sum.fill(0.0)
-        self._dv_sum.fill(0.0)
-        self._power = 0.0
-
     def _simulate(self, ctrl: Any, n_frames: int) -> None:
         """gymnasium's MujocoEnv._step_mujoco_simulation, one metered substep at a time."""
         m, d = self._model, self._data
-        if self._substeps == 0:
-            self._open()
+        k0 = self._substeps
+        if k0 + n_frames > self._capacity:
+            self._grow(k0 + n_frames)
+        qvel, copy = self._qvel, np.copyto
+        if k0 == 0:
+            copy(self._q_start, self._qpos)
+            copy(self._velocity_rows[0], qvel)
+            self._fresh.clear()
+        elif not np.array_equal(self._velocity_rows[k0], qvel):
+            # the state changed between two calls within one env step: this substep began
+            # from the velocity found now
+            self._fresh[k0] = qvel.copy()
         self._ctrl[:] = ctrl
-        frc, cfrc, qvel, v_sum = self._frc, self._cfrc, self._qvel, self._v_sum
-        power = self._power
-        gc, gc_weight = self._gc, self._gravcomp_weight
-        step = mujoco.mj_step
+        step, rows = mujoco.mj_step, self._rows
+        velocity = self._velocity_rows[k0 + 1 : k0 + n_frames + 1]
+        force = self._force_rows[k0 : k0 + n_frames]
+        gravcomp = self._gravcomp
         if self._rk4:
-            v_prev, dv, dv_sum = self._v_prev, self._dv, self._dv_sum
-            for _ in range(n_frames):
-                np.copyto(v_prev, qvel)
+            # RK4 leaves its last stage's constraint force, not the step's: actuators only
+            actuator = rows[0] if not self._apart else self._apart[0]
+            for v, f in zip(velocity, force, strict=True):
                 step(m, d)
-                power += frc.dot(qvel)
-                if gc_weight is not None:
-                    power += (gc * gc_weight).dot(qvel)
-                # trapezoid per substep, from the velocity it began with (a kick between
-                # two substeps must not look like a displacement)
-                v_sum += qvel
-                v_sum += v_prev
-                np.subtract(qvel, v_prev, out=dv)
-                np.abs(dv, out=dv)
-                dv_sum += dv
-        elif self._force_rows is not None and gc_weight is None:
-            rows = self._force_rows
-            if len(self._power_rows) < n_frames:
-                self._powers = np.zeros((n_frames, 2))
-                self._power_rows = list(self._powers)
-            for out in self._power_rows[:n_frames]:
+                copy(v, qvel)
+                copy(f[0], actuator)
+        elif self._apart or gravcomp is not None:
+            extra = self._gravcomp_rows[k0 : k0 + n_frames]
+            for v, f, g in zip(velocity, force, extra, strict=True):
                 step(m, d)
-                np.dot(rows, qvel, out=out)
-                v_sum += qvel
-            power += float(self._powers[:n_frames].sum())
+                copy(v, qvel)
+                if self._apart:
+                    copy(f[0], self._apart[0])
+                    copy(f[1], self._apart[1])
+                else:
+                    copy(f, rows)
+                if gravcomp is not None:
+                    copy(g, gravcomp)
         else:
-            for _ in range(n_frames):
+            for v, f in zip(velocity, force, strict=True):
                 step(m, d)
-                power += frc.dot(qvel) + cfrc.dot(qvel)
-                if gc_weight is not None:
-                    power += (gc * gc_weight).dot(qvel)
-                v_sum += qvel
-        self._power = float(power)
-        self._substeps += n_frames
+                copy(v, qvel)
+                copy(f, rows)
+        self._substeps = k0 + n_frames
         # As in gymnasium: force-related outputs (cacc, cfrc) for whoever reads them.
         mujoco.mj_rnePostConstraint(m, d)
 
     def finish(self) -> None:
         """Close the env step: fill `out`. NaN work when the step ran no metered substep."""
-        if not self._substeps:
+        n = self._substeps
+        self._substeps = 0
+        if not n:
             self.out[0] = np.nan
             self._err.fill(0.0)
             self._slack.fill(0.0)
             return
-        h, lq, lv = self._h, self.lin_qpos, self.lin_dof
-        qpos = self._qpos
-        self.out[0] = h * self._power
-        self._substeps = 0
-        if self._plain and not self._rk4:
-            err = self._err
-            np.subtract(qpos, self._q_start, out=err)
-            self._v_sum *= h
-            err -= self._v_sum
-            return
-        moved = qpos[lq] - self._q_start[lq]
+        h = self._h
+        after = self._velocity[1 : n + 1]
+        before = self._velocity[:n]
+        if self._fresh:
+            before = before.copy()
+            for k, v in self._fresh.items():
+                before[k] = v
+        both = before + after
+        force = self._force[:n]
+        if self._gravcomp is not None:
+            force[:, 2] *= self._gravcomp_mask
+        self.out[0] = 0.5 * h * float(np.einsum("kri,ki->", force, both))
+        lq, lv = self.lin_qpos, self.lin_dof
         if self._rk4:
-            mean = 0.5 * self._v_sum[lv]
-            np.multiply(self._dv_sum[lv], 0.5 * h, out=self._slack)
+            # trapezoid per substep, from the velocity it began with (a kick between two
+            # substeps must not look like a displacement); the stage velocities lie within
+            # h/2 * |dv| of it
+            mean = 0.5 * both.sum(axis=0)
+            np.multiply(np.abs(after - before).sum(axis=0)[lv], 0.5 * h, out=self._slack)
         else:
-            mean = self._v_sum[lv]
-        np.subtract(moved, h * mean, out=self._err)
+            mean = after.sum(axis=0)
+        if self._plain and not self._rk4:
+            np.subtract(self._qpos, self._q_start, out=self._err)
+            self._err -= h * mean
+            return
+        moved = self._qpos[lq] - self._q_start[lq]
+        np.subtract(moved, h * mean[lv], out=self._err)

@@ -27,6 +27,7 @@ candidates (detectors/rays.py).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -50,7 +51,8 @@ class TunnellingConfig:
     inv_jump_sq: NDArray[np.float64]
     positions: slice  # where Snapshot.flat holds the geom centres
     orientations: slice  # and the geom orientations
-    min_thickness: float  # no contact shallower than this is deep for any movable geom
+    min_thickness: float  # contacts shallower than this cannot matter (lag allowed for)
+    min_enter: float  # the shallowest contact depth at which a centre may be inside
     geom_thickness: NDArray[np.float64]
     enter_depth: NDArray[np.float64]  # geom x geom: contact depth from which g1 may be in g2
     pass_depth: NDArray[np.float64]  # per geom h: how far past h's surface a crossing goes
@@ -82,11 +84,13 @@ class TunnellingConfig:
         # own half-extent
         enter = np.where(pairs, thick[:, None] + passing[None, :], np.inf)
         # Contacts are a substep old: copy those within half a half-extent of entering too.
-        floor = 0.5 * float(enter.min()) if enter.size else np.inf
+        min_enter = float(enter.min()) if enter.size else np.inf
+        floor = 0.5 * min_enter
         ptr = np.concatenate(([0], np.cumsum([c.size for c in candidates]))).astype(np.intp)
         idx = (np.concatenate(candidates) if candidates else np.zeros(0)).astype(np.intp)
         return cls(jump_sq, np.repeat(1.0 / jump_sq, 3), slice(cut[7], cut[8]),
-                   slice(cut[8], cut[9]), floor, thick, enter, passing, active, pairs, ptr,
+                   slice(cut[8], cut[9]), floor, min_enter, thick, enter, passing, active,
+                   pairs, ptr,
                    idx, facts.geom_labels, facts.geom_rbound**2)
 
 
@@ -130,17 +134,20 @@ def _contact_pairs(moved_sq: NDArray[np.float64], cur: Snapshot, cfg: Tunnelling
     g = np.concatenate((geom[:, 0], geom[:, 1]))
     h = np.concatenate((geom[:, 1], geom[:, 0]))
     # MuJoCo's contact list is a substep old: the step's move makes up for the lag
-    deep = np.tile(depth, 2) + np.sqrt(moved_sq[g]) >= cfg.enter_depth[g, h]
-    return g[deep].astype(np.intp), h[deep].astype(np.intp)
+    deep = np.concatenate((depth, depth)) + np.sqrt(moved_sq[g]) >= cfg.enter_depth[g, h]
+    if not deep.any():
+        return _NONE, _NONE
+    return g[deep], h[deep]
 
 
 def paths_to_cast(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> Paths | None:
     """What a ray must decide, or None when no centre can have crossed anything."""
     pos0, pos1 = prev.geom_pos, cur.geom_pos
     moved = pos1 - pos0
-    moved_sq = np.einsum("ki,ki->k", moved, moved)
+    moved_sq = (moved * moved).sum(axis=1)
     movers, others = _jump_pairs(moved_sq, cfg)
-    if cur.max_depth >= cfg.min_thickness:
+    if cur.max_depth >= cfg.min_thickness and (
+            cur.max_depth + math.sqrt(float(moved_sq.max())) >= cfg.min_enter):
         sunk, into = _contact_pairs(moved_sq, cur, cfg)
         if sunk.size:
             movers, others = np.concatenate((movers, sunk)), np.concatenate((others, into))
@@ -148,15 +155,16 @@ def paths_to_cast(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> Paths
         return None
     mat0, mat1 = prev.geom_mat, cur.geom_mat
     # All paths at once, each in the candidate's own frame: where the centre was relative to
-    # it, and where it is now. A path that stays outside the candidate's bounding sphere
-    # cannot meet its surface.
-    a = np.einsum("kji,kj->ki", mat0[others].reshape(-1, 3, 3), pos0[movers] - pos0[others])
-    b = np.einsum("kji,kj->ki", mat1[others].reshape(-1, 3, 3), pos1[movers] - pos1[others])
+    # it, and where it is now (row vector times rotation = R^T p). A path that stays outside
+    # the candidate's bounding sphere cannot meet its surface.
+    a = np.matmul((pos0[movers] - pos0[others])[:, None, :],
+                  mat0[others].reshape(-1, 3, 3))[:, 0, :]
+    b = np.matmul((pos1[movers] - pos1[others])[:, None, :],
+                  mat1[others].reshape(-1, 3, 3))[:, 0, :]
     ab = b - a
-    t = np.clip(-np.einsum("ki,ki->k", a, ab) / np.maximum(
-        np.einsum("ki,ki->k", ab, ab), 1e-300), 0.0, 1.0)
+    t = np.clip(-(a * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-300), 0.0, 1.0)
     near = a + t[:, None] * ab
-    close = np.flatnonzero(np.einsum("ki,ki->k", near, near) <= cfg.rbound_sq[others])
+    close = np.flatnonzero((near * near).sum(axis=1) <= cfg.rbound_sq[others])
     if not close.size:
         return None
     return Paths(movers[close], others[close], a[close], b[close])

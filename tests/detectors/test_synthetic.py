@@ -191,7 +191,7 @@ def _ball_tunnelling_cfg():
     passing = 0.5 * thick
     enter = np.where(candidate, thick[:, None] + passing[None, :], np.inf)
     return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
-                            slice(cut[8], cut[9]), 0.01, thick, enter, passing,
+                            slice(cut[8], cut[9]), 0.01, 0.0225, thick, enter, passing,
                             np.array([True, False]), candidate, np.array([0, 1, 1]),
                             np.array([1]), ("ball", "wall"), np.array([0.02, 0.7]) ** 2)
 
