@@ -197,6 +197,7 @@ class ModelFacts:
     geom_movable: NDArray[np.bool_]  # on a body that is not welded to the world
     geom_castable: NDArray[np.bool_]  # a crossing of its surface can be tested (rays.py)
     geom_rbound: NDArray[np.float64]  # radius of the geom's bounding sphere, m
+    geom_box: NDArray[np.float64]  # bounding box in the geom's frame: centre | half-sides
     contact_time: NDArray[np.float64]  # geom x geom: soft-contact time constant, s
     velocity_limit: NDArray[np.float64]
     body_names: tuple[str, ...]
@@ -245,6 +246,7 @@ class ModelFacts:
             geom_movable=model.body_weldid[model.geom_bodyid] != 0,
             geom_castable=castable(model),
             geom_rbound=model.geom_rbound.copy(),
+            geom_box=model.geom_aabb.copy(),
             contact_time=_contact_time_constants(model),
             velocity_limit=_velocity_limits(model),
             body_names=bodies,

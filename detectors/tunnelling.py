@@ -61,7 +61,9 @@ class TunnellingConfig:
     candidate_ptr: NDArray[np.intp]  # the same as rows of a sparse matrix: g's candidates
     candidate_idx: NDArray[np.intp]  # are candidate_idx[candidate_ptr[g]:candidate_ptr[g+1]]
     geom_labels: tuple[str, ...]
-    rbound_sq: NDArray[np.float64]  # squared bounding-sphere radius per geom
+    rbound: NDArray[np.float64]  # per geom: bounding-sphere radius
+    box_centre: NDArray[np.float64]  # per geom: its bounding box in its own frame, (n, 3)
+    box_half: NDArray[np.float64]
 
     @classmethod
     def build(cls, facts: ModelFacts, profile: Profile) -> TunnellingConfig:
@@ -91,12 +93,30 @@ class TunnellingConfig:
         return cls(jump_sq, np.repeat(1.0 / jump_sq, 3), slice(cut[7], cut[8]),
                    slice(cut[8], cut[9]), floor, min_enter, thick, enter, passing, active,
                    pairs, ptr,
-                   idx, facts.geom_labels, facts.geom_rbound**2)
+                   idx, facts.geom_labels, facts.geom_rbound, facts.geom_box[:, :3],
+                   facts.geom_box[:, 3:])
 
 
 def pass_depths(facts: ModelFacts) -> NDArray[np.float64]:
     """Per geom h: how far past h's surface a centre must go for a crossing (unscaled)."""
     return 0.5 * facts.geom_thickness
+
+
+def _meets_box(a: NDArray[np.float64], b: NDArray[np.float64], half: NDArray[np.float64]
+               ) -> NDArray[np.bool_]:
+    """Per row: does the segment a -> b meet the box |x| <= half (slab test)? A path that
+    misses a geom's bounding box cannot meet its surface."""
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (-half - a) / d
+        t2 = (half - a) / d
+    # an axis the segment does not move along: inside that slab for all t, or never
+    still = d == 0.0
+    inside = np.abs(a) <= half
+    lo = np.where(still, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+    hi = np.where(still, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+    enter, leave = lo.max(axis=1), hi.min(axis=1)
+    return (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
 
 
 class Paths(NamedTuple):
@@ -153,6 +173,20 @@ def paths_to_cast(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> Paths
             movers, others = np.concatenate((movers, sunk)), np.concatenate((others, into))
     if not movers.size:
         return None
+    # Broad phase, in world coordinates: the centre path must come within the candidate's
+    # bounding sphere, widened by how far the candidate itself moved (distances do not
+    # depend on the frame, and a path between two points within r + its move of a centre
+    # that moved that much is all the narrow phase can accept).
+    rel0 = pos0[movers] - pos0[others]
+    rel1 = pos1[movers] - pos1[others]
+    d = rel1 - rel0
+    t = np.clip(-(rel0 * d).sum(axis=1) / np.maximum((d * d).sum(axis=1), 1e-300), 0.0, 1.0)
+    near = rel0 + t[:, None] * d
+    reach = cfg.rbound[others] + np.sqrt(moved_sq[others])
+    keep = np.flatnonzero((near * near).sum(axis=1) <= reach * reach)
+    if not keep.size:
+        return None
+    movers, others = movers[keep], others[keep]
     mat0, mat1 = prev.geom_mat, cur.geom_mat
     # All paths at once, each in the candidate's own frame: where the centre was relative to
     # it, and where it is now (row vector times rotation = R^T p). A path that stays outside
@@ -161,10 +195,8 @@ def paths_to_cast(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> Paths
                   mat0[others].reshape(-1, 3, 3))[:, 0, :]
     b = np.matmul((pos1[movers] - pos1[others])[:, None, :],
                   mat1[others].reshape(-1, 3, 3))[:, 0, :]
-    ab = b - a
-    t = np.clip(-(a * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-300), 0.0, 1.0)
-    near = a + t[:, None] * ab
-    close = np.flatnonzero((near * near).sum(axis=1) <= cfg.rbound_sq[others])
+    close = np.flatnonzero(_meets_box(a - cfg.box_centre[others], b - cfg.box_centre[others],
+                                      cfg.box_half[others]))
     if not close.size:
         return None
     return Paths(movers[close], others[close], a[close], b[close])

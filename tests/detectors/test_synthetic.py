@@ -193,7 +193,9 @@ def _ball_tunnelling_cfg():
     return TunnellingConfig(jump_sq, np.repeat(1 / jump_sq, 3), slice(cut[7], cut[8]),
                             slice(cut[8], cut[9]), 0.01, 0.0225, thick, enter, passing,
                             np.array([True, False]), candidate, np.array([0, 1, 1]),
-                            np.array([1]), ("ball", "wall"), np.array([0.02, 0.7]) ** 2)
+                            np.array([1]), ("ball", "wall"), np.array([0.02, 0.71]),
+                            np.zeros((2, 3)),
+                            np.array([[0.02, 0.02, 0.02], [0.005, 0.5, 0.5]]))
 
 
 def _ball_at(x, frame=1, depth=()):
