@@ -87,8 +87,10 @@ class Profile:
         `exact`: the work of every force is metered (see detectors/energy.py)."""
         tol = self.energy_tol_j
         if tol is None:
+            # without gravity the lift is a scale still: Earth's, in the model's units
+            gravity = facts.gravity or 9.80665 * facts.units_per_metre
             tol = (ENERGY_FLOOR_EXACT_J if exact else DEFAULT_ENERGY_FLOOR_J) + (
-                facts.moving_mass * facts.gravity * DEFAULT_ENERGY_LIFT_M)
+                facts.moving_mass * gravity * DEFAULT_ENERGY_LIFT_M)
         reset = self.energy_reset_tol_j
         if reset is None:
             reset = DEFAULT_RESET_FACTOR * tol
