@@ -12,7 +12,7 @@ calibrated profile; recall of faults injected between substeps (bench/robot_faul
 guard's overhead on env.step (bench/overhead.py). Every RNG is
 np.random.default_rng([seed, part, model_index, ...]); nothing touches global RNGs.
 
-Until bench/robots/corpus.py exists, a stand-in list of gymnasium v5 envs is benchmarked.
+Where bench/robots cannot be imported, a stand-in list of gymnasium v5 envs is benchmarked.
 """
 
 from __future__ import annotations
