@@ -16,6 +16,13 @@ tolerance can be small (ENERGY_FLOOR_EXACT_J). Under RK4, and where the env's su
 be metered, soft contacts and joint limits are not in W: the tolerance is wider, and energy
 released by joint limits is credited on the slow path (limit_work). Unmetered, W falls back
 to an end-of-step estimate (force x displacement of each actuator's joint or length).
+
+The balance itself can break: a kick that spins a 5 g finger at 2 rad per timestep makes its
+limit and contact forces do thousands of joules of meaningless work within the step, which
+would hide the energy the kick added. Where the constraints' metered work exceeds ten times
+what the step could hold (both ends' kinetic energy, the actuators' work and the tolerance;
+clean running on the corpus peaks at 3.8 times), the step is reported as energy from
+nowhere too: the accounting, and so the physics, did not resolve it.
 """
 
 from __future__ import annotations
@@ -47,7 +54,8 @@ class EnergyConfig:
     reset_tol_j: float
     metered: bool  # W from the substep meter (else the end-of-step estimate below)
     exact: bool  # the metered W holds every force the step applied, constraints included
-    work_at: int  # where Snapshot.flat holds the metered work
+    work_at: int  # where Snapshot.flat holds the metered work (and next, the constraints' part)
+    kinetic_at: int  # where Snapshot.flat holds the kinetic energy
     force: slice  # where Snapshot.flat holds the actuator forces
     work_index: NDArray[np.intp]  # per actuator: index into Snapshot.flat of its coordinate
     work_gear: NDArray[np.float64]
@@ -72,7 +80,8 @@ class EnergyConfig:
                 index[i], gear[i] = qpos_index, g
         lim = np.array(facts.limited_joints, dtype=np.float64).reshape(-1, 4)
         frc = cut[9]  # where the generalized constraint forces begin
-        return cls(tol, reset, metered, exact, cut[10], slice(cut[4], cut[5]), index, gear,
+        return cls(tol, reset, metered, exact, cut[10], cut[5] + 1, slice(cut[4], cut[5]), index,
+                   gear,
                    lim[:, 0].astype(np.intp),
                    frc + lim[:, 1].astype(np.intp), lim[:, 2], lim[:, 3],
                    0.02 * (lim[:, 3] - lim[:, 2]))
@@ -106,6 +115,19 @@ def energy_residual(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig) -> tuple[f
     return cur.energy - prev.energy - work, work
 
 
+CONSISTENCY_RATIO = 10.0
+
+
+def unresolved_ratio(prev: Snapshot, cur: Snapshot, cfg: EnergyConfig, tol: float) -> float:
+    """The constraints' metered work over what the step could hold (> 1: not resolved)."""
+    if not cfg.exact:
+        return 0.0
+    at, ke = cfg.work_at, cfg.kinetic_at
+    constraint = float(cur.flat[at + 1])
+    scale = prev.flat[ke] + cur.flat[ke] + abs(float(cur.flat[at]) - constraint) + tol
+    return constraint / (CONSISTENCY_RATIO * scale)
+
+
 def energy(
     prev: Snapshot | None, cur: Snapshot, action: object, cfg: EnergyConfig
 ) -> list[Violation]:
@@ -113,6 +135,22 @@ def energy(
         return []
     residual, work = energy_residual(prev, cur, cfg)
     tol = cfg.reset_tol_j if prev.after_reset else cfg.tol_j
+    unresolved = unresolved_ratio(prev, cur, cfg, tol)
+    if unresolved > 1.0:
+        constraint = float(cur.flat[cfg.work_at + 1])
+        return [Violation(
+            detector=ENERGY,
+            frame=cur.frame,
+            severity=unresolved,
+            message=(f"constraint forces did {constraint:+.3f} J of work in one step while "
+                     f"the energy changed {cur.energy - prev.energy:+.3f} J: more than "
+                     f"{CONSISTENCY_RATIO:g}x what the step holds, the physics did not "
+                     "resolve it (energy from nowhere cannot be ruled out)"),
+            evidence={"energy_before_j": prev.energy, "energy_after_j": cur.energy,
+                      "actuator_work_j": work - constraint, "constraint_work_j": constraint,
+                      "ratio": unresolved * CONSISTENCY_RATIO, "tolerance_j": tol,
+                      "after_reset": prev.after_reset},
+        )]
     if not residual > tol:
         return []
     limits = limit_work(prev, cur, cfg)

@@ -11,7 +11,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from detectors.energy import EnergyConfig, energy
+from detectors.energy import CONSISTENCY_RATIO, EnergyConfig, energy
 from detectors.findings import (
     DETECTOR_ORDER,
     ENERGY,
@@ -162,7 +162,12 @@ class DetectorSuite:
                 index = en.work_index
                 work = float((now[en.force] * en.work_gear).dot(now[index] - before[index]))
             residual = cur.energy - prev.energy - work
-            if not residual <= (en.reset_tol_j if prev.after_reset else en.tol_j):
+            tol = en.reset_tol_j if prev.after_reset else en.tol_j
+            if not residual <= tol:
+                return False
+            if en.exact and now[en.work_at + 1] > CONSISTENCY_RATIO * (
+                    before[en.kinetic_at] + now[en.kinetic_at] + tol
+                    + abs(now[en.work_at] - now[en.work_at + 1])):
                 return False
         if not on[INSTABILITY]:
             return True

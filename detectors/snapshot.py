@@ -119,6 +119,11 @@ class Snapshot(NamedTuple):
         return float(self.flat[self.layout[10]])
 
     @property
+    def constraint_work(self) -> float:
+        """The part of `work` done by constraint forces (contacts, limits, equalities)."""
+        return float(self.flat[self.layout[10] + 1])
+
+    @property
     def displacement_error(self) -> NDArray[np.float64]:
         """Per linearly integrated coordinate (substeps.linear_coordinates): the change of
         position over the step that its velocities do not explain (0 where not metered)."""
@@ -155,8 +160,9 @@ def snapshot_layout(nq: int, nv: int, na: int, nu: int, nbody: int = 0,
                     ngeom: int = 0, nlinear: int = 0) -> tuple[int, ...]:
     """Cut points of Snapshot.flat: ends of qpos, qvel, act, ctrl, actuator lengths, forces,
     energies, body positions, geom positions, geom orientations, generalized constraint
-    forces, metered work, displacement errors and their slack (`nlinear` coordinates)."""
-    parts = (nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom, 9 * ngeom, nv, 1, nlinear,
+    forces, metered work and its constraints' part, displacement errors and their slack
+    (`nlinear` coordinates)."""
+    parts = (nq, nv, na, nu, nu, nu, 2, 3 * nbody, 3 * ngeom, 9 * ngeom, nv, 2, nlinear,
              nlinear)
     return tuple(int(x) for x in np.cumsum(parts))
 
@@ -186,8 +192,8 @@ class SnapshotReader:
         if meter is not None and meter.installed:
             metered = meter.out
         else:  # nothing metered: work unknown, no displacement judged
-            metered = np.zeros(1 + 2 * nlin)
-            metered[0] = np.nan
+            metered = np.zeros(2 + 2 * nlin)
+            metered[:2] = np.nan
         self._parts = (data.qpos, data.qvel, data.act, data.ctrl, data.actuator_length,
                        data.actuator_force, data.energy, pose.xpos.reshape(-1),
                        pose.geom_xpos.reshape(-1), pose.geom_xmat.reshape(-1),

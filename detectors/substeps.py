@@ -80,8 +80,9 @@ def _gymnasium_stepper() -> Any:
 
 
 class SubstepMeter:
-    """Meters one (model, data) pair. `out` is work (J) | displacement error | slack, one
-    array updated in place at `finish()`, so that a snapshot reader can keep a view of it.
+    """Meters one (model, data) pair. `out` is work (J) | the constraints' part of it |
+    displacement error | slack, one array updated in place at `finish()`, so that a snapshot
+    reader can keep a view of it.
 
     A substep costs two copies: the velocity it ended with and the forces it applied (the
     [qfrc_actuator; qfrc_constraint] rows, one strided view of MjData's arena, plus
@@ -101,10 +102,10 @@ class SubstepMeter:
         self.exact = not self._rk4
         self.lin_qpos, self.lin_dof = linear_coordinates(model)
         n, nq, nv = self.lin_qpos.size, model.nq, model.nv
-        self.out = np.zeros(1 + 2 * n)
-        self.out[0] = np.nan
-        self._err = self.out[1 : 1 + n]
-        self._slack = self.out[1 + n :]
+        self.out = np.zeros(2 + 2 * n)
+        self.out[:2] = np.nan
+        self._err = self.out[2 : 2 + n]
+        self._slack = self.out[2 + n :]
         # MjData never reallocates its arrays: views taken once (each access makes a new one)
         self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl
         self._q_start = np.zeros(nq)
@@ -225,7 +226,7 @@ class SubstepMeter:
         n = self._substeps
         self._substeps = 0
         if not n:
-            self.out[0] = np.nan
+            self.out[:2] = np.nan
             self._err.fill(0.0)
             self._slack.fill(0.0)
             return
@@ -240,7 +241,9 @@ class SubstepMeter:
         force = self._force[:n]
         if self._gravcomp is not None:
             force[:, 2] *= self._gravcomp_mask
-        self.out[0] = 0.5 * h * float(np.einsum("kri,ki->", force, both))
+        rows = np.einsum("kri,ki->r", force, both)
+        self.out[0] = 0.5 * h * float(rows.sum())
+        self.out[1] = 0.5 * h * float(rows[1])
         lq, lv = self.lin_qpos, self.lin_dof
         if self._rk4:
             # trapezoid per substep, from the velocity it began with (a kick between two

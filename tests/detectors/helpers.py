@@ -97,7 +97,7 @@ def make_snapshot(frame: int = 1, time: float = 0.01, qpos: Any = (0.0,), qvel: 
     layout = snapshot_layout(len(qpos), len(qvel), 0, nu, len(body_pos), len(geom_pos),
                              len(error))
     flat = np.concatenate([qpos, qvel, ctrl, length, force, [energy, 0.0], body_pos.ravel(),
-                           geom_pos.ravel(), geom_mat.ravel(), np.zeros(len(qvel)), [work],
+                           geom_pos.ravel(), geom_mat.ravel(), np.zeros(len(qvel)), [work, 0.0],
                            error, slack])
     depth = np.asarray(contact_depth, float)
     geom = np.asarray(contact_geom, np.int32).reshape(-1, 2)

@@ -16,8 +16,8 @@ def _energy_cfg(tol=1.0, reset_tol=10.0, metered=False):
     # one actuator acting on qpos[0] with gear 2; flat = qpos qvel ctrl length force E E ...
     none_i, none_f = np.zeros(0, np.intp), np.zeros(0)
     cut = snapshot_layout(1, 1, 0, 1, 1, 0)
-    return EnergyConfig(tol, reset_tol, metered, metered, cut[10], slice(4, 5), np.array([0]),
-                        np.array([2.0]), none_i, none_i, none_f, none_f, none_f)
+    return EnergyConfig(tol, reset_tol, metered, metered, cut[10], cut[5] + 1, slice(4, 5),
+                        np.array([0]), np.array([2.0]), none_i, none_i, none_f, none_f, none_f)
 
 
 def test_metered_work_replaces_the_end_of_step_estimate():
@@ -31,6 +31,22 @@ def test_metered_work_replaces_the_end_of_step_estimate():
     (v,) = energy(prev, cur._replace(flat=np.where(np.isnan(cur.flat), 0, cur.flat)),
                   None, _energy_cfg(metered=False))
     assert math.isclose(v.evidence["residual_j"], 5.0)
+
+
+def test_constraint_work_far_beyond_the_step_is_reported():
+    """A kick spun a light finger so fast that its limit did 5,000 J of work while the energy
+    moved 20 J: the balance says nothing then, and that is itself the finding."""
+    cfg = _energy_cfg(metered=True)
+    prev = make_snapshot(qpos=[0.0], length=[0.0], force=[0.0], energy=5.0)
+    cur = make_snapshot(qpos=[0.0], length=[0.0], force=[0.0], energy=25.0, work=5000.0)
+    flat = cur.flat.copy()
+    flat[cur.layout[10] + 1] = 5000.0  # all of it the constraints'
+    flat[cur.layout[5] + 1] = 20.0  # kinetic energy at the end
+    (v,) = energy(prev, cur._replace(flat=flat), None, cfg)
+    assert v.evidence["constraint_work_j"] == 5000.0 and v.severity > 1.0
+    flat[cur.layout[10] + 1] = 100.0  # within ten times what the step holds: balance decides
+    flat[cur.layout[10]] = 100.0
+    assert energy(prev, cur._replace(flat=flat), None, cfg) == []
 
 
 def test_unmetered_step_falls_back_to_the_estimate():
@@ -64,9 +80,9 @@ def test_energy_from_nowhere_is_flagged_with_values():
 def test_energy_released_by_a_soft_joint_limit_is_credited():
     """qpos[0] limited to [-1, 1]: the limit pushes the joint back out with 4 N over 0.5."""
     cut = snapshot_layout(1, 1, 0, 1, 1, 0)
-    cfg = EnergyConfig(1.0, 10.0, False, False, cut[10], slice(cut[4], cut[5]), np.array([0]),
-                       np.array([1.0]), np.array([0]), np.array([cut[9]]), np.array([-1.0]),
-                       np.array([1.0]), np.array([0.04]))
+    cfg = EnergyConfig(1.0, 10.0, False, False, cut[10], cut[5] + 1, slice(cut[4], cut[5]),
+                       np.array([0]), np.array([1.0]), np.array([0]), np.array([cut[9]]),
+                       np.array([-1.0]), np.array([1.0]), np.array([0.04]))
     prev = make_snapshot(qpos=[1.01], length=[0.0], force=[0.0], energy=1.0)
     cur = make_snapshot(qpos=[0.51], length=[0.0], force=[0.0], energy=3.0)
     assert energy(prev, cur, None, cfg) != []  # no constraint force recorded: flagged
