@@ -26,6 +26,7 @@ from detectors.findings import INSTABILITY, PENETRATION, TUNNELLING
 from detectors.guard import GuardConfig, PhysicsGuard, env_id_of
 from detectors.penetration import GROUND, SELF, SOLID, pair_sizes
 from detectors.profile import DEFAULT_ENERGY_FLOOR_J, ENERGY_FLOOR_EXACT_J, Profile
+from detectors.tunnelling import pass_depths
 
 
 @dataclass
@@ -62,12 +63,23 @@ def _observe(guard: PhysicsGuard, prev: Any, cur: Any, seen: _Maxima, sizes: Any
                 seen.penetration[k] = max(seen.penetration[k], float(mine.max()))
 
 
-def _observe_sink(violations: list[Any], seen: _Maxima) -> None:
-    """How far past a surface soft contact let a centre sink, in units of the unscaled pass
-    depth, on the steps where tunnelling flagged it under the defaults."""
+def _observe_sink(guard: PhysicsGuard, cur: Any, violations: list[Any], seen: _Maxima) -> None:
+    """How far inside another geom soft contact let a centre sink, in units of the unscaled
+    pass depth: on every clean step from the contact depth (the centre is about its own
+    half-extent less deep than the contact), and where tunnelling flagged it under the
+    defaults, from the crossing it measured."""
     for v in violations:
         if v.detector == TUNNELLING and v.evidence.get("pass_depth_m"):
             seen.sink = max(seen.sink, v.evidence["past_surface_m"] / v.evidence["pass_depth_m"])
+    depth, geoms = cur.active_contacts
+    if depth.size:
+        tested = guard.suite.tunnelling.candidate
+        thick, passing = guard.facts.geom_thickness, pass_depths(guard.facts)
+        for g, h in ((geoms[:, 0], geoms[:, 1]), (geoms[:, 1], geoms[:, 0])):
+            mine = tested[g, h]
+            if mine.any():
+                inside = (depth[mine] - thick[g[mine]]) / passing[h[mine]]
+                seen.sink = max(seen.sink, float(inside.max()))
 
 
 def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
@@ -104,7 +116,7 @@ def calibrate(env: gym.Env, steps: int, seed: int = 0, margin: float = 1.5,
         if not found & {INSTABILITY, PENETRATION}:
             # How deep soft contact lets a centre sink is calibrated on exactly the steps
             # where the default sink scale flags it, so tunnelling cannot exclude those.
-            _observe_sink(info["violations"], seen)
+            _observe_sink(guard, guard.snapshot, info["violations"], seen)
         if found & {INSTABILITY, PENETRATION, TUNNELLING}:
             seen.excluded += 1
         else:
