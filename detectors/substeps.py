@@ -137,14 +137,15 @@ class SubstepMeter:
         old_v = getattr(self, "_velocity", None)
         old_f = getattr(self, "_force", None)
         self._velocity = np.zeros((capacity + 1, nv))
-        self._force = np.zeros((capacity, 3, nv))
+        # (force kind, substep, dof): each kind's substeps contiguous for one dot at finish
+        self._force = np.zeros((3, capacity, nv))
         if old_v is not None and old_f is not None:
             self._velocity[: old_v.shape[0]] = old_v
-            self._force[: old_f.shape[0]] = old_f
+            self._force[:, : old_f.shape[1]] = old_f
         # row views made once: indexing a row costs as much as the copy into it
         self._velocity_rows = list(self._velocity)
-        self._force_rows = [f[:2] for f in self._force]
-        self._gravcomp_rows = [f[2] for f in self._force]
+        self._force_rows = [self._force[:2, k] for k in range(capacity)]
+        self._gravcomp_rows = list(self._force[2])
         self._capacity = capacity
 
     def install(self, env: Any) -> bool:
@@ -238,12 +239,13 @@ class SubstepMeter:
             for k, v in self._fresh.items():
                 before[k] = v
         both = before + after
-        force = self._force[:n]
+        force = self._force[:, :n]
+        actuators = np.vdot(force[0], both)
+        constraints = 0.0 if self._rk4 else np.vdot(force[1], both)
         if self._gravcomp is not None:
-            force[:, 2] *= self._gravcomp_mask
-        rows = np.einsum("kri,ki->r", force, both)
-        self.out[0] = 0.5 * h * float(rows.sum())
-        self.out[1] = 0.5 * h * float(rows[1])
+            actuators += np.vdot(force[2] * self._gravcomp_mask, both)
+        self.out[0] = 0.5 * h * (actuators + constraints)
+        self.out[1] = 0.5 * h * constraints
         lq, lv = self.lin_qpos, self.lin_dof
         if self._rk4:
             # trapezoid per substep, from the velocity it began with (a kick between two
