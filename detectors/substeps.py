@@ -197,10 +197,13 @@ class SubstepMeter:
         if self._rk4:
             # RK4 leaves its last stage's constraint force, not the step's: actuators only
             actuator = rows[0] if not self._apart else self._apart[0]
-            for v, f in zip(velocity, force, strict=True):
+            extra = self._gravcomp_rows[k0 : k0 + n_frames]
+            for v, f, g in zip(velocity, force, extra, strict=True):
                 step(m, d)
                 copy(v, qvel)
                 copy(f[0], actuator)
+                if gravcomp is not None:
+                    copy(g, gravcomp)
         elif self._apart or gravcomp is not None:
             extra = self._gravcomp_rows[k0 : k0 + n_frames]
             for v, f, g in zip(velocity, force, extra, strict=True):
