@@ -89,7 +89,7 @@ def kinematics(prev: Snapshot | None, cur: Snapshot, action: object,
         frame=cur.frame,
         severity=worst,
         message=(f"{cfg.labels[i]} moved {error:+.4g} beyond what its velocity explains "
-                 f"(tolerance {worst and abs(error) / worst:.3g}); {over.size} coordinate(s) "
+                 f"(tolerance {abs(error) / worst:.3g}); {over.size} coordinate(s) "
                  "changed with no velocity to move them"),
         evidence={"coordinate": cfg.labels[i], "unexplained": error,
                   "tolerance": abs(error) / worst,
