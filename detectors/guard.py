@@ -94,6 +94,7 @@ class DetectorSuite:
         self.instability = InstabilityConfig.build(facts, profile)
         self.kinematics = kinematics_config
         self._rays = rays
+        self._paths: tuple[Snapshot, Any] | None = None  # found by the shortcut for `cur`
         self._on = {name: name in config.detectors for name in DETECTOR_ORDER}
         # Contacts shallower than every detector's interest need not be copied each step.
         floors = [math.inf]
@@ -149,9 +150,12 @@ class DetectorSuite:
         # per-geom test decides, which also looks at contacts a centre may have sunk through.
         if self._tunnels:
             moved = now[self._positions] - before[self._positions]
-            if (deep or not (moved * moved).dot(self._move_weight) <= 1.0) and (
-                    paths_to_cast(prev, cur, self.tunnelling) is not None):
-                return False
+            if deep or not (moved * moved).dot(self._move_weight) <= 1.0:
+                paths = paths_to_cast(prev, cur, self.tunnelling)
+                if paths is not None:
+                    # the slow path casts these rays; it need not find them again
+                    self._paths = (cur, paths)
+                    return False
         if self._kinematics_apart and not (
                 np.abs(now[kin.error]) <= kin.tol + SLACK_SCALE * now[kin.slack]).all():
             return False
@@ -201,7 +205,10 @@ class DetectorSuite:
         if on[PENETRATION]:
             found += penetration(prev, cur, action, self.penetration)
         if on[TUNNELLING]:
-            found += tunnelling(prev, cur, action, self.tunnelling, self._rays)
+            known = self._paths
+            self._paths = None
+            paths = known[1] if known is not None and known[0] is cur else None
+            found += tunnelling(prev, cur, action, self.tunnelling, self._rays, paths)
         if on[ENERGY]:
             found += energy(prev, cur, action, self.energy)
         for extra in self.extra:

@@ -184,7 +184,6 @@ class ModelFacts:
     nu: int
     nbody: int
     ngeom: int
-    total_mass: float
     moving_mass: float  # of the bodies not welded to the world
     size: float  # of what moves, at the reference pose (model units)
     units_per_metre: float  # model length units in a metre, read off gravity (1, 100 for cm)
@@ -201,7 +200,6 @@ class ModelFacts:
     contact_time: NDArray[np.float64]  # geom x geom: soft-contact time constant, s
     velocity_limit: NDArray[np.float64]
     body_names: tuple[str, ...]
-    geom_names: tuple[str, ...]
     geom_labels: tuple[str, ...]  # for messages: name or index, type, body
     actuator_joint: tuple[tuple[int, float], ...]  # (qpos index or -1, gear) per actuator
     limited_joints: tuple[tuple[int, int, float, float], ...]  # hinge/slide: qpos, dof, range
@@ -233,7 +231,6 @@ class ModelFacts:
             frame_skip=int(frame_skip),
             nq=model.nq, nv=model.nv, na=model.na, nu=model.nu,
             nbody=model.nbody, ngeom=model.ngeom,
-            total_mass=float(model.body_mass.sum()),
             moving_mass=float(model.body_mass[moving].sum()),
             size=_robot_size(model, reference),
             units_per_metre=units_per_metre,
@@ -250,7 +247,6 @@ class ModelFacts:
             contact_time=_contact_time_constants(model),
             velocity_limit=_velocity_limits(model),
             body_names=bodies,
-            geom_names=tuple(model.geom(i).name or f"#{i}" for i in range(model.ngeom)),
             geom_labels=labels,
             actuator_joint=_actuator_joints(model),
             limited_joints=_limited_joints(model),

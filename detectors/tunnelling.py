@@ -204,11 +204,13 @@ def paths_to_cast(prev: Snapshot, cur: Snapshot, cfg: TunnellingConfig) -> Paths
 
 def tunnelling(
     prev: Snapshot | None, cur: Snapshot, action: object, cfg: TunnellingConfig,
-    rays: RayCaster,
+    rays: RayCaster, paths: Paths | None = None,
 ) -> list[Violation]:
+    """`paths`: what paths_to_cast already found for this (prev, cur), if it was asked."""
     if prev is None:
         return []
-    paths = paths_to_cast(prev, cur, cfg)
+    if paths is None:
+        paths = paths_to_cast(prev, cur, cfg)
     if paths is None:
         return []
     best: dict[int, tuple[float, int, float]] = {}
