@@ -24,10 +24,11 @@ from detectors.findings import (
 from detectors.instability import InstabilityConfig, instability, square_norm
 from detectors.kinematics import SLACK_SCALE, KinematicsConfig, kinematics
 from detectors.model_facts import ModelFacts
+from detectors.native import MOVED, NO_PREVIOUS
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
 from detectors.rays import MujocoRays
-from detectors.snapshot import Snapshot, SnapshotReader
+from detectors.snapshot import QuickTest, Snapshot, SnapshotReader
 from detectors.substeps import SubstepMeter
 from detectors.tunnelling import TunnellingConfig, paths_to_cast, tunnelling
 
@@ -48,6 +49,8 @@ class GuardConfig:
     # Findings below this severity (measured / threshold) are not reported: a run that wants
     # to act on gross findings only (say, 2x the threshold) and not on marginal ones.
     min_severity: float = 1.0
+    # The hot path in C (detectors/native) where it builds; False: the numpy reference only.
+    native: bool = True
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -184,6 +187,49 @@ class DetectorSuite:
             return False
         return reward is None or abs(reward) <= ins.huge  # type: ignore[no-any-return]
 
+    def quick_test(self) -> QuickTest | None:
+        """clean_at_a_glance's numbers for the native reader, or None where it cannot run
+        them (extra detectors): then the Python test runs."""
+        en, kin, on = self.energy, self.kinematics, self._on
+        if not self._glance:
+            return None
+        return QuickTest(
+            state_weight=self._state_weight, penetration=on[PENETRATION],
+            alarm=np.ascontiguousarray(self._contact_alarm, dtype=np.float64),
+            tunnels=self._tunnels, positions=self._positions,
+            move_weight=np.ascontiguousarray(self._move_weight, dtype=np.float64),
+            kinematics=self._kinematics_apart, error=kin.error, slack=kin.slack,
+            kinematics_tol=np.ascontiguousarray(kin.tol, dtype=np.float64),
+            slack_scale=SLACK_SCALE, energy=on[ENERGY], metered=en.metered, force=en.force,
+            work_gear=np.ascontiguousarray(en.work_gear, dtype=np.float64),
+            work_index=np.ascontiguousarray(en.work_index, dtype=np.int64),
+            exact=en.exact, work_at=en.work_at,
+            kinetic_at=en.kinetic_at, tol_j=en.tol_j, reset_tol_j=en.reset_tol_j,
+            consistency_ratio=CONSISTENCY_RATIO, instability=on[INSTABILITY],
+            step_time=self.instability.step_time, time_tol=self.instability.time_tol)
+
+    def run_tested(self, prev: Snapshot | None, cur: Snapshot, failed: int, action: Any,
+                   observation: Any = None, reward: float | None = None) -> list[Violation]:
+        """`run` for a snapshot the native reader has quick-tested against `prev` (`failed`:
+        its bits). Clean at a glance needs the tests only Python sees to pass too: the
+        tunnelling shortcut where a geom moved, the action, observation and reward."""
+        if failed & ~MOVED or prev is None:
+            if failed & ~MOVED == NO_PREVIOUS:  # no native test ran: the Python one
+                return self.run(prev, cur, action, observation, reward)
+            return self.run_all(prev, cur, action, observation, reward)
+        if failed:
+            paths = paths_to_cast(prev, cur, self.tunnelling)
+            if paths is not None:
+                self._paths = (cur, paths)
+                return self.run_all(prev, cur, action, observation, reward)
+        if self._on[INSTABILITY]:
+            ins = self.instability
+            if not (square_norm(action) <= ins.huge_sq
+                    and square_norm(observation) <= ins.huge_sq
+                    and (reward is None or abs(reward) <= ins.huge)):
+                return self.run_all(prev, cur, action, observation, reward)
+        return []
+
     def run(self, prev: Snapshot | None, cur: Snapshot, action: Any,
             observation: Any = None, reward: float | None = None) -> list[Violation]:
         if (self._glance and prev is not None
@@ -238,14 +284,17 @@ class PhysicsGuard(gym.Wrapper):
         profile = self.guard_config.profile or shipped_profile(env_id) or Profile(
             model=env_id or "")
         self.facts = ModelFacts.from_model(model, frame_skip, name=env_id or "")
-        self.meter = SubstepMeter(model, data)
+        native = self.guard_config.native
+        self.meter = SubstepMeter(model, data, native=native)
         metered = self.meter.install(env)
         self.suite = DetectorSuite(
             self.facts, profile, self.guard_config, MujocoRays(model),
             KinematicsConfig.build(self.facts, profile, model, metered), metered,
             self.meter.exact)
         self._reader = SnapshotReader(model, data, contact_floor=self.suite.contact_floor,
-                                      meter=self.meter, poses=self.suite.reads_poses)
+                                      meter=self.meter, poses=self.suite.reads_poses,
+                                      native=native)
+        self._reader.set_quick_test(self.suite.quick_test())
         self.frame = 0
         self.snapshot: Snapshot | None = None
         self.counts: Counter[str] = Counter()
@@ -265,8 +314,8 @@ class PhysicsGuard(gym.Wrapper):
         self.meter.begin()
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.meter.finish()
-        cur = self._reader.read(self.frame)
-        found = self.suite.run(self.snapshot, cur, action, obs, reward)
+        cur, failed = self._reader.read_tested(self.frame)
+        found = self.suite.run_tested(self.snapshot, cur, failed, action, obs, reward)
         if found:
             self.counts.update(v.detector for v in found)
         self.snapshot = cur

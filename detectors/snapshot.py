@@ -10,13 +10,16 @@ tunnelling detector from `MujocoRays` (detectors/rays.py).
 
 from __future__ import annotations
 
+import ctypes
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from detectors.native import NO_PREVIOUS, NativeLib, ReaderStruct, load
 from detectors.substeps import SubstepMeter, linear_coordinates
 
 # Indices into MjData.warning (mjtWarning).
@@ -167,6 +170,44 @@ def snapshot_layout(nq: int, nv: int, na: int, nu: int, nbody: int = 0,
     return tuple(int(x) for x in np.cumsum(parts))
 
 
+@dataclass(frozen=True, eq=False)
+class QuickTest:
+    """What the detectors' quick test reads (DetectorSuite.clean_at_a_glance, whose numbers
+    these are), for the native reader to run it as it reads: see hot_path.c's sg_quick_test.
+    """
+
+    state_weight: NDArray[np.float64]  # over Snapshot.flat
+    penetration: bool
+    alarm: NDArray[np.float64]  # (ngeom, ngeom) contact depth that fails the test
+    tunnels: bool
+    positions: slice
+    move_weight: NDArray[np.float64]
+    kinematics: bool  # RK4's own displacement test
+    error: slice
+    slack: slice
+    kinematics_tol: NDArray[np.float64]
+    slack_scale: float
+    energy: bool
+    metered: bool  # else the end-of-step work estimate from these three:
+    force: slice
+    work_gear: NDArray[np.float64]
+    work_index: NDArray[np.int64]
+    exact: bool
+    work_at: int
+    kinetic_at: int
+    tol_j: float
+    reset_tol_j: float
+    consistency_ratio: float
+    instability: bool
+    step_time: float
+    time_tol: float
+
+
+# Rows of one allocation handed out as Snapshot.flat: a row costs a view, not an allocation,
+# and its address is known without asking numpy.
+_POOL_ROWS = 64
+
+
 class SnapshotReader:
     """Reads one MjData into Snapshots; holds cached views, so build one per (model, data).
 
@@ -174,12 +215,13 @@ class SnapshotReader:
     detector looks at them; the deepest contact is always reported in `max_depth`. `meter`:
     the substep meter stepping this data, if its env could be metered. `poses=False`: no
     detector reads body or geom poses (nothing can tunnel), so the end-of-step kinematics are
-    not computed and the snapshot holds MjData's own, a substep old.
+    not computed and the snapshot holds MjData's own, a substep old. `native`: read with the
+    C hot path (detectors/native) where it loads; `backend` says which one reads.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
                  contact_floor: float = -math.inf, meter: SubstepMeter | None = None,
-                 poses: bool = True) -> None:
+                 poses: bool = True, native: bool = True) -> None:
         self._model = model
         self._data = data
         self._energy = data.energy
@@ -220,8 +262,111 @@ class SnapshotReader:
                 and np.ptp(model.geom_gap) == 0) if model.ngeom else False
         self._uniform_margin = (float(2 * (model.geom_margin[0] - model.geom_gap[0]))
                                 if same else None)
+        found = load() if native else "native=False"
+        self._native: NativeLib | None = None if isinstance(found, str) else found
+        self.backend = "numpy" if self._native is None else "native"
+        self.native_reason = found if isinstance(found, str) else ""
+        self._struct: ReaderStruct | None = None
+        self._quick: QuickTest | None = None
+        if self._native is not None:
+            self._struct = self._native_struct()
+
+    def _native_struct(self) -> ReaderStruct:
+        model, data = self._model, self._data
+        self._part_address = np.array([p.ctypes.data for p in self._parts], dtype=np.int64)
+        self._part_length = np.array([p.size for p in self._parts], dtype=np.int64)
+        self._size = int(self._part_length.sum())
+        if self._size != self._layout[-1]:
+            raise TypeError(f"snapshot parts hold {self._size} numbers, layout {self._layout}")
+        self._pool = np.empty((_POOL_ROWS, self._size))
+        self._pool_row = _POOL_ROWS  # the first read allocates
+        self._pool_base = 0
+        self._last_flat: NDArray[np.float64] | None = None
+        struct = ReaderStruct(
+            m=model._address, d=data._address,
+            pose=self._scratch._address if self._scratch is not None else 0,
+            nparts=len(self._parts), part_address=self._part_address.ctypes.data,
+            part_length=self._part_length.ctypes.data, size=self._size,
+            mocap=int(self._mocap), flex=int(self._flex), floor=self.contact_floor)
+        self._struct_address = ctypes.addressof(struct)
+        return struct
+
+    def set_quick_test(self, quick: QuickTest | None) -> None:
+        """Run `quick` as each snapshot is read (native reader only: `read_tested`)."""
+        struct = self._struct
+        if struct is None:
+            return
+        self._quick = quick  # its arrays must outlive the struct's pointers to them
+        struct.glance = int(quick is not None)
+        if quick is None:
+            return
+        ngeom = int(quick.alarm.shape[0])
+        struct.state_weight = quick.state_weight.ctypes.data
+        struct.penetration = int(quick.penetration)
+        struct.alarm = quick.alarm.ctypes.data if quick.alarm.size else 0
+        struct.ngeom = ngeom
+        struct.tunnels = int(quick.tunnels)
+        struct.positions_at = quick.positions.start
+        struct.positions_length = quick.positions.stop - quick.positions.start
+        struct.move_weight = quick.move_weight.ctypes.data if quick.move_weight.size else 0
+        struct.kinematics = int(quick.kinematics)
+        struct.error_at, struct.slack_at = quick.error.start, quick.slack.start
+        struct.nlin = quick.error.stop - quick.error.start
+        struct.kinematics_tol = (quick.kinematics_tol.ctypes.data
+                                 if quick.kinematics_tol.size else 0)
+        struct.slack_scale = quick.slack_scale
+        struct.energy_check = int(quick.energy)
+        struct.metered = int(quick.metered)
+        struct.force_at = quick.force.start
+        struct.nforce = quick.work_gear.size
+        struct.work_gear = quick.work_gear.ctypes.data if quick.work_gear.size else 0
+        struct.work_index = quick.work_index.ctypes.data if quick.work_index.size else 0
+        struct.exact = int(quick.exact)
+        struct.work_at, struct.kinetic_at = quick.work_at, quick.kinetic_at
+        struct.tol_j, struct.reset_tol_j = quick.tol_j, quick.reset_tol_j
+        struct.consistency_ratio = quick.consistency_ratio
+        struct.instability = int(quick.instability)
+        struct.step_time, struct.time_tol = quick.step_time, quick.time_tol
+
+    def read_tested(self, frame: int, after_reset: bool = False) -> tuple[Snapshot, int]:
+        """(snapshot, the quick test's failed bits against the snapshot this reader read
+        before: 0 = clean at a glance but for the action, observation and reward; see
+        detectors/native). Without the native reader or a quick test the bits are
+        NO_PREVIOUS: the caller runs the Python test."""
+        struct = self._struct
+        if struct is None:
+            return self.read(frame, after_reset), NO_PREVIOUS
+        row = self._pool_row
+        if row == _POOL_ROWS:
+            self._pool = np.empty((_POOL_ROWS, self._size))
+            self._pool_base = self._pool.ctypes.data
+            row = 0
+        self._pool_row = row + 1
+        flat = self._pool[row]
+        failed = self._native.read(  # type: ignore[union-attr]
+            self._struct_address, self._pool_base + 8 * self._size * row, after_reset)
+        self._last_flat = flat  # the C reader keeps a pointer to it for the next test
+        max_depth = struct.max_depth
+        depth, geom, exclude = _EMPTY_F, _EMPTY_G, _EMPTY_I
+        if struct.kept:
+            depth, geom, exclude = self._kept_contacts()
+        return _new_tuple(Snapshot, (frame, self._data.time, struct.energy, flat,
+                                     self._layout, max_depth, depth, geom, exclude,
+                                     self._warning.tobytes(), after_reset)), failed
+
+    def _kept_contacts(self) -> tuple[NDArray[np.float64], NDArray[np.int32],
+                                      NDArray[np.int32]]:
+        con = self._contact
+        all_depth = con.includemargin - con.dist
+        keep = all_depth > self.contact_floor
+        geom = con.geom
+        if self._flex:
+            keep &= (geom >= 0).all(axis=1)
+        return all_depth[keep], geom[keep], con.exclude[keep]
 
     def read(self, frame: int, after_reset: bool = False) -> Snapshot:
+        if self._struct is not None:
+            return self.read_tested(frame, after_reset)[0]
         d, m = self._data, self._model
         # MuJoCo fills MjData.energy inside every substep only when mjENBL_ENERGY is set (3-4%
         # of env.step); two calls once per env step, from the kinematics and mass matrix that
@@ -245,12 +390,7 @@ class SnapshotReader:
             else:
                 max_depth = self._uniform_margin - float(con.dist.min())
             if max_depth > self.contact_floor:
-                all_depth = con.includemargin - con.dist
-                keep = all_depth > self.contact_floor
-                geom = con.geom
-                if self._flex:
-                    keep &= (geom >= 0).all(axis=1)
-                depth, geom, exclude = all_depth[keep], geom[keep], con.exclude[keep]
+                depth, geom, exclude = self._kept_contacts()
         energy = self._energy
         # tuple.__new__ skips NamedTuple's Python-level __new__: this runs every env step.
         return _new_tuple(Snapshot, (frame, d.time, float(energy[0] + energy[1]), flat,

@@ -35,11 +35,14 @@ estimates and skip the kinematic check.
 
 from __future__ import annotations
 
+import ctypes
 from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+
+from detectors.native import MeterStruct, NativeLib, load
 
 
 def linear_coordinates(model: mujoco.MjModel) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -93,7 +96,8 @@ class SubstepMeter:
     kinetic energy and hide a kick of the same step).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
+                 native: bool = True) -> None:
         self._model = model
         self._data = data
         self._h = float(model.opt.timestep)
@@ -131,6 +135,44 @@ class SubstepMeter:
                        and bool((self.lin_dof == np.arange(nv)).all()))
         self.installed = False
         self.reason = "not installed"
+        # The C loop (detectors/native) meters the same quantities in one call per env step.
+        found = load() if native else "native=False"
+        self.backend = "numpy"
+        self.native_reason = found if isinstance(found, str) else ""
+        self._native: NativeLib | None = None if isinstance(found, str) else found
+        self._struct: MeterStruct | None = None
+        if self._native is not None:
+            self._struct = self._native_struct(self._native)
+            self.backend = "native"
+
+    def _native_struct(self, native: NativeLib) -> MeterStruct:
+        model, data = self._model, self._data
+        nv = model.nv
+        # arrays the C loop reads and writes; kept on self so that they outlive the struct
+        self._lin_qpos64 = self.lin_qpos.astype(np.int64)
+        self._lin_dof64 = self.lin_dof.astype(np.int64)
+        self._vsum = np.zeros(nv)
+        self._dvabs = np.zeros(nv)
+        self._vbefore = np.zeros(nv)
+        plain = bool(self.lin_qpos.size == model.nq == nv
+                     and (self.lin_qpos == np.arange(model.nq)).all()
+                     and (self.lin_dof == np.arange(nv)).all())
+
+        def address(array: NDArray[Any]) -> int:
+            return int(array.ctypes.data) if array.size else 0
+
+        struct = MeterStruct(
+            m=model._address, d=data._address, set_tls_handler=native.set_tls_handler,
+            get_global_handler=native.get_global_handler, nq=model.nq, nv=nv,
+            nlin=self.lin_qpos.size, rk4=int(self._rk4),
+            gravcomp=int(self._gravcomp is not None), plain=int(plain), h=self._h,
+            lin_qpos=address(self._lin_qpos64), lin_dof=address(self._lin_dof64),
+            gravcomp_mask=address(self._gravcomp_mask), out=address(self.out),
+            q_start=address(self._q_start), vsum=address(self._vsum),
+            dvabs=address(self._dvabs), vbefore=address(self._vbefore),
+            work_actuators=0.0, work_constraints=0.0, substeps=0)
+        self._struct_address = ctypes.addressof(struct)
+        return struct
 
     def _grow(self, capacity: int) -> None:
         nv = self._model.nv
@@ -165,7 +207,8 @@ class SubstepMeter:
             self.reason = "the env's model/data are not the ones this meter reads"
             return False
         # An instance attribute shadows the class method for this env only.
-        base._step_mujoco_simulation = self._simulate
+        base._step_mujoco_simulation = (self._simulate_native if self._struct is not None
+                                        else self._simulate)
         self.installed = True
         self.reason = ""
         return True
@@ -173,6 +216,15 @@ class SubstepMeter:
     def begin(self) -> None:
         """Start metering a new env step (the next simulate call opens it)."""
         self._substeps = 0
+        if self._struct is not None:
+            self._struct.substeps = 0
+
+    def _simulate_native(self, ctrl: Any, n_frames: int) -> None:
+        """The same as `_simulate`, in one call into the C loop."""
+        self._ctrl[:] = ctrl
+        if self._native.simulate(self._struct_address, n_frames):  # type: ignore[union-attr]
+            raise mujoco.FatalError(self._struct.error.decode(  # type: ignore[union-attr]
+                errors="replace"))
 
     def _simulate(self, ctrl: Any, n_frames: int) -> None:
         """gymnasium's MujocoEnv._step_mujoco_simulation, one metered substep at a time."""
@@ -227,12 +279,19 @@ class SubstepMeter:
 
     def finish(self) -> None:
         """Close the env step: fill `out`. NaN work when the step ran no metered substep."""
-        n = self._substeps
+        struct = self._struct
+        if struct is not None:  # the C loop filled `out` as it went
+            n = struct.substeps
+            struct.substeps = 0
+        else:
+            n = self._substeps
         self._substeps = 0
         if not n:
             self.out[:2] = np.nan
             self._err.fill(0.0)
             self._slack.fill(0.0)
+            return
+        if struct is not None:
             return
         h = self._h
         after = self._velocity[1 : n + 1]

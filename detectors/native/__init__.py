@@ -1,0 +1,212 @@
+"""The guard's hot path in C (hot_path.c), compiled once per machine and loaded with ctypes.
+
+On the hot path the guard's cost is the number of Python and numpy calls, not arithmetic: the
+numpy meter (detectors/substeps.py) makes two copies per substep and a dozen calls per env
+step, the snapshot read and the detectors' quick test (detectors/snapshot.py, guard.py) two
+dozen more; in C each is one call per env step. The C code is compiled on first use against the
+installed MuJoCo's own headers and library (so the MjData layout it reads is the one the
+bindings use), with the system C compiler, into a cache directory keyed by the source, the
+MuJoCo version and the compiler; nothing is compiled at import time. Where there is no
+compiler, or MuJoCo lacks what the loop needs, `load()` returns the reason instead and the
+guard runs the numpy reference: same quantities and decisions, more microseconds.
+
+`SIMGUARD_NATIVE_DIR` names the cache directory (default `$XDG_CACHE_HOME/simguard`, else
+`~/.cache/simguard`); a container builds it at image build time (`python -m detectors.native`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+
+_SOURCE = Path(__file__).with_name("hot_path.c")
+
+
+class MeterStruct(ctypes.Structure):
+    """Mirror of hot_path.c's sg_meter (the loader checks the two sizes agree)."""
+
+    _fields_ = (
+        ("m", ctypes.c_void_p),
+        ("d", ctypes.c_void_p),
+        ("set_tls_handler", ctypes.c_void_p),
+        ("get_global_handler", ctypes.c_void_p),
+        ("nq", ctypes.c_int),
+        ("nv", ctypes.c_int),
+        ("nlin", ctypes.c_int),
+        ("rk4", ctypes.c_int),
+        ("gravcomp", ctypes.c_int),
+        ("plain", ctypes.c_int),
+        ("h", ctypes.c_double),
+        ("lin_qpos", ctypes.c_void_p),
+        ("lin_dof", ctypes.c_void_p),
+        ("gravcomp_mask", ctypes.c_void_p),
+        ("out", ctypes.c_void_p),
+        ("q_start", ctypes.c_void_p),
+        ("vsum", ctypes.c_void_p),
+        ("dvabs", ctypes.c_void_p),
+        ("vbefore", ctypes.c_void_p),
+        ("work_actuators", ctypes.c_double),
+        ("work_constraints", ctypes.c_double),
+        ("substeps", ctypes.c_int64),
+        ("error", ctypes.c_char * 1024),
+    )
+
+
+NWARNING = int(mujoco.mjtWarning.mjNWARNING)
+
+# sg_read's result bits (hot_path.c)
+NO_PREVIOUS, STATE, CONTACT, MOVED, KINEMATICS, ENERGY, WARNINGS, TIME = (
+    1, 2, 4, 8, 16, 32, 64, 128)
+
+
+class ReaderStruct(ctypes.Structure):
+    """Mirror of hot_path.c's sg_reader."""
+
+    _fields_ = (
+        ("m", ctypes.c_void_p),
+        ("d", ctypes.c_void_p),
+        ("pose", ctypes.c_void_p),
+        ("nparts", ctypes.c_int64),
+        ("part_address", ctypes.c_void_p),
+        ("part_length", ctypes.c_void_p),
+        ("size", ctypes.c_int64),
+        ("mocap", ctypes.c_int),
+        ("flex", ctypes.c_int),
+        ("floor", ctypes.c_double),
+        ("max_depth", ctypes.c_double),
+        ("energy", ctypes.c_double),
+        ("kept", ctypes.c_int64),
+        ("glance", ctypes.c_int),
+        ("state_weight", ctypes.c_void_p),
+        ("penetration", ctypes.c_int),
+        ("alarm", ctypes.c_void_p),
+        ("ngeom", ctypes.c_int),
+        ("tunnels", ctypes.c_int),
+        ("positions_at", ctypes.c_int64),
+        ("positions_length", ctypes.c_int64),
+        ("move_weight", ctypes.c_void_p),
+        ("kinematics", ctypes.c_int),
+        ("error_at", ctypes.c_int64),
+        ("slack_at", ctypes.c_int64),
+        ("nlin", ctypes.c_int64),
+        ("kinematics_tol", ctypes.c_void_p),
+        ("slack_scale", ctypes.c_double),
+        ("energy_check", ctypes.c_int),
+        ("metered", ctypes.c_int),
+        ("force_at", ctypes.c_int64),
+        ("nforce", ctypes.c_int64),
+        ("work_gear", ctypes.c_void_p),
+        ("work_index", ctypes.c_void_p),
+        ("exact", ctypes.c_int),
+        ("work_at", ctypes.c_int64),
+        ("kinetic_at", ctypes.c_int64),
+        ("tol_j", ctypes.c_double),
+        ("reset_tol_j", ctypes.c_double),
+        ("consistency_ratio", ctypes.c_double),
+        ("instability", ctypes.c_int),
+        ("step_time", ctypes.c_double),
+        ("time_tol", ctypes.c_double),
+        ("prev_flat", ctypes.c_void_p),
+        ("prev_after_reset", ctypes.c_int),
+        ("prev_time", ctypes.c_double),
+        ("prev_energy", ctypes.c_double),
+        ("prev_warnings", ctypes.c_int * NWARNING),
+    )
+
+
+@dataclass(frozen=True)
+class NativeLib:
+    """The loaded library: `simulate(meter struct, n) -> 0 | -1`, `read(reader struct, flat,
+    after_reset) -> failed quick tests` and MuJoCo's handler functions' addresses."""
+
+    simulate: ctypes._CFuncPtr  # type: ignore[name-defined]
+    read: ctypes._CFuncPtr  # type: ignore[name-defined]
+    set_tls_handler: int
+    get_global_handler: int
+    path: Path
+
+
+def cache_dir() -> Path:
+    configured = os.environ.get("SIMGUARD_NATIVE_DIR")
+    if configured:
+        return Path(configured)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "simguard"
+
+
+def _mujoco_library() -> Path:
+    package = Path(mujoco.__file__).parent
+    found = sorted(package.glob("libmujoco.so*")) + sorted(package.glob("libmujoco*.dylib"))
+    if not found:
+        raise FileNotFoundError(f"no libmujoco shared library in {package}")
+    return found[0]
+
+
+def _compiler() -> str | None:
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+def _build(compiler: str, library: Path, target: Path) -> None:
+    include = Path(mujoco.__file__).parent / "include"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    # -ffp-contract=off: plain IEEE products and sums, no fused multiply-add
+    with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
+        built = Path(scratch) / target.name
+        command = [compiler, "-O2", "-ffp-contract=off", "-shared", "-fPIC",
+                   f"-I{include}", str(_SOURCE), "-o", str(built),
+                   f"-L{library.parent}", f"-l:{library.name}",
+                   f"-Wl,-rpath,{library.parent}"]
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(command)} failed: {done.stderr.strip()[:500]}")
+        os.replace(built, target)  # atomic: a concurrent build never loads half a file
+
+
+@functools.cache
+def load() -> NativeLib | str:
+    """The native hot path, or the reason there is none (the guard then runs numpy)."""
+    compiler = _compiler()
+    if compiler is None:
+        return "no C compiler (cc, gcc or $CC) to build detectors/native/hot_path.c"
+    try:
+        library = _mujoco_library()
+        version = subprocess.run([compiler, "--version"], capture_output=True, text=True,
+                                 check=False).stdout.splitlines()[:1]
+        key = hashlib.sha256(b"\0".join(
+            [_SOURCE.read_bytes(), mujoco.__version__.encode(), str(library).encode(),
+             sys.platform.encode(), *(v.encode() for v in version)])).hexdigest()[:16]
+        target = cache_dir() / f"hot_path-{key}.so"
+        if not target.exists():
+            _build(compiler, library, target)
+        lib = ctypes.CDLL(str(target))
+        mj = ctypes.CDLL(str(library))
+        tls = ctypes.cast(mj._mjPRIVATE_setTlsLogHandler, ctypes.c_void_p).value
+        glob = ctypes.cast(mj._mjPRIVATE_getGlobalLogHandler, ctypes.c_void_p).value
+    except (OSError, RuntimeError, AttributeError) as exc:
+        return f"native hot path unavailable: {exc}"
+    for name, mirror in (("sg_meter_size", MeterStruct), ("sg_reader_size", ReaderStruct)):
+        size = getattr(lib, name)
+        size.restype = ctypes.c_int64
+        if size() != ctypes.sizeof(mirror):
+            return (f"{name}() is {size()} bytes, its ctypes mirror {mirror.__name__} "
+                    f"{ctypes.sizeof(mirror)}: hot_path.c and detectors/native disagree")
+    simulate = lib.sg_simulate
+    simulate.argtypes = (ctypes.c_void_p, ctypes.c_int)
+    simulate.restype = ctypes.c_int
+    read = lib.sg_read
+    read.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
+    read.restype = ctypes.c_int
+    if not tls or not glob:
+        return "this MuJoCo has no per-thread log handler to catch errors in the C loop"
+    return NativeLib(simulate, read, int(tls), int(glob), target)
+

@@ -1,0 +1,325 @@
+/* The guard's hot path in C: the substep meter's loop (detectors/substeps.py holds the numpy
+   reference and says what is metered and why) and the snapshot read with the detectors'
+   quick test (detectors/snapshot.py, DetectorSuite.clean_at_a_glance in detectors/guard.py).
+   One call steps every substep of an env step and updates the meter's outputs; one call
+   reads a snapshot and tests it against the one read before. On a clean step the guard then
+   costs a few microseconds, not dozens of numpy calls.
+
+   MuJoCo errors: mj_step reports a fatal error through the log handler and must not return
+   into it. As the Python bindings do, a thread-local handler longjmps back here; the call then
+   returns -1 with the message in `error` and Python raises mujoco.FatalError, so an error in
+   a metered step surfaces exactly as it would from mujoco.mj_step. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+/* MuJoCo's per-thread log handler (what the Python bindings use): resolved by the loader. */
+typedef mjfLogHandler (*sg_set_tls_handler)(mjfLogHandler);
+typedef mjfLogHandler (*sg_get_handler)(void);
+
+typedef struct {
+  const mjModel* m;
+  mjData* d;
+  sg_set_tls_handler set_tls_handler;
+  sg_get_handler get_global_handler;
+  int nq, nv, nlin;
+  int rk4;         /* RK4 leaves its last stage's constraint force: actuators only */
+  int gravcomp;    /* add qfrc_gravcomp * gravcomp_mask */
+  int plain;       /* linear coordinates are qpos[0:nlin] = qvel dofs [0:nlin] */
+  double h;
+  const int64_t* lin_qpos;
+  const int64_t* lin_dof;
+  const double* gravcomp_mask;  /* nv */
+  double* out;                  /* work | constraint work | error (nlin) | slack (nlin) */
+  double* q_start;              /* nq */
+  double* vsum;                 /* nv: sum of end velocities (RK4: trapezoid means) */
+  double* dvabs;                /* nv: sum |v_after - v_before| (RK4 slack) */
+  double* vbefore;              /* nv scratch */
+  double work_actuators, work_constraints;
+  int64_t substeps;               /* in this env step; 0 = the next call opens one */
+  char error[1024];
+} sg_meter;
+
+static _Thread_local jmp_buf sg_jump;
+static _Thread_local char sg_message[1024];
+static _Thread_local mjfLogHandler sg_forward;
+
+static void sg_log_handler(const mjLogMessage* msg) {
+  if (msg->level != mjLOG_ERROR) {
+    if (sg_forward != NULL) sg_forward(msg);
+    return;
+  }
+  if (msg->func != NULL) {
+    snprintf(sg_message, sizeof(sg_message), "%s: %s", msg->func, msg->subject);
+  } else {
+    snprintf(sg_message, sizeof(sg_message), "%s", msg->subject);
+  }
+  longjmp(sg_jump, 1);
+}
+
+static void sg_outputs(sg_meter* s) {
+  const mjData* d = s->d;
+  double half_h = 0.5 * s->h;
+  s->out[0] = half_h * (s->work_actuators + s->work_constraints);
+  s->out[1] = half_h * s->work_constraints;
+  double* err = s->out + 2;
+  double* slack = s->out + 2 + s->nlin;
+  for (int i = 0; i < s->nlin; i++) {
+    int64_t q = s->plain ? i : s->lin_qpos[i];
+    int64_t v = s->plain ? i : s->lin_dof[i];
+    err[i] = (d->qpos[q] - s->q_start[q]) - s->h * s->vsum[v];
+    slack[i] = s->rk4 ? half_h * s->dvabs[v] : 0.0;
+  }
+}
+
+/* Steps `n` substeps, metering each; returns 0, or -1 on a MuJoCo error (message in
+   s->error). */
+int sg_simulate(sg_meter* s, int n) {
+  const mjModel* m = s->m;
+  mjData* d = s->d;
+  int nv = s->nv;
+  if (s->substeps == 0) {
+    memcpy(s->q_start, d->qpos, sizeof(double) * s->nq);
+    memset(s->vsum, 0, sizeof(double) * nv);
+    memset(s->dvabs, 0, sizeof(double) * nv);
+    s->work_actuators = 0.0;
+    s->work_constraints = 0.0;
+  }
+  mjfLogHandler previous = NULL;
+  if (s->set_tls_handler != NULL) {
+    previous = s->set_tls_handler(sg_log_handler);
+    /* warnings go where they went before: an outer thread handler, else the global one */
+    sg_forward = previous != NULL ? previous : s->get_global_handler();
+  }
+  /* volatile: read after a longjmp */
+  volatile int failed = 0;
+  if (setjmp(sg_jump) == 0) {
+    for (int k = 0; k < n; k++) {
+      memcpy(s->vbefore, d->qvel, sizeof(double) * nv);
+      mj_step(m, d);
+      const double* v = d->qvel;
+      const double* vb = s->vbefore;
+      const double* fa = d->qfrc_actuator;
+      const double* fc = d->qfrc_constraint;
+      double wa = 0.0, wc = 0.0;
+      if (s->rk4) {
+        for (int i = 0; i < nv; i++) {
+          double both = vb[i] + v[i];
+          wa += fa[i] * both;
+          s->vsum[i] += 0.5 * both;
+          s->dvabs[i] += fabs(v[i] - vb[i]);
+        }
+      } else {
+        for (int i = 0; i < nv; i++) {
+          double both = vb[i] + v[i];
+          wa += fa[i] * both;
+          wc += fc[i] * both;
+          s->vsum[i] += v[i];
+        }
+      }
+      if (s->gravcomp) {
+        const double* fg = d->qfrc_gravcomp;
+        for (int i = 0; i < nv; i++) wa += fg[i] * s->gravcomp_mask[i] * (vb[i] + v[i]);
+      }
+      s->work_actuators += wa;
+      s->work_constraints += wc;
+      s->substeps++;
+    }
+    /* as in gymnasium: force-related outputs (cacc, cfrc) for whoever reads them */
+    mj_rnePostConstraint(m, d);
+  } else {
+    failed = 1;
+  }
+  if (s->set_tls_handler != NULL) s->set_tls_handler(previous);
+  if (failed) {
+    memcpy(s->error, sg_message, sizeof(s->error));
+    s->error[sizeof(s->error) - 1] = '\0';
+    return -1;
+  }
+  sg_outputs(s);
+  return 0;
+}
+
+/* The struct's size, so that the loader can check its ctypes mirror. */
+int64_t sg_meter_size(void) { return (int64_t)sizeof(sg_meter); }
+
+/* ---- snapshot read and quick test ------------------------------------------------------ */
+
+/* Bits of sg_read's result: which quick test failed (0: clean at a glance, but for what only
+   Python sees: the action, observation and reward). */
+enum {
+  SG_NO_PREVIOUS = 1,  /* first read, or the test is off */
+  SG_STATE = 2,        /* weighted state norm (huge values, velocity limits, exact kinematics) */
+  SG_CONTACT = 4,      /* a contact deeper than its pair's penetration alarm */
+  SG_MOVED = 8,        /* a geom moved past its tunnelling trigger, or a contact is deep:
+                          Python's tunnelling shortcut decides */
+  SG_KINEMATICS = 16,  /* RK4: a displacement beyond its tolerance and slack */
+  SG_ENERGY = 32,      /* energy residual over tolerance, or constraint work unresolved */
+  SG_WARNINGS = 64,    /* a MuJoCo warning counter changed */
+  SG_TIME = 128,       /* simulated time did not advance by one env step */
+};
+
+typedef struct {
+  const mjModel* m;
+  mjData* d;
+  mjData* pose;                 /* private MjData for end-of-step poses, or NULL */
+  int64_t nparts;
+  const int64_t* part_address;  /* where each part of the flat snapshot is read from */
+  const int64_t* part_length;
+  int64_t size;                 /* of the flat snapshot */
+  int mocap;
+  int flex;
+  double floor;                 /* contacts no deeper are left out of the snapshot */
+  /* outputs of the last read */
+  double max_depth;
+  double energy;
+  int64_t kept;                 /* contacts deeper than the floor */
+  /* quick test */
+  int glance;
+  const double* state_weight;   /* size */
+  int penetration;
+  const double* alarm;          /* ngeom x ngeom */
+  int ngeom;
+  int tunnels;
+  int64_t positions_at, positions_length;
+  const double* move_weight;    /* positions_length */
+  int kinematics;               /* RK4's own test (exact integrators: in state_weight) */
+  int64_t error_at, slack_at, nlin;
+  const double* kinematics_tol; /* nlin */
+  double slack_scale;
+  int energy_check;
+  int metered;                  /* work from the meter; else the end-of-step estimate: */
+  int64_t force_at, nforce;     /* actuator forces in the flat snapshot */
+  const double* work_gear;      /* nforce */
+  const int64_t* work_index;    /* nforce: the flat index of each actuator's coordinate */
+  int exact;
+  int64_t work_at, kinetic_at;
+  double tol_j, reset_tol_j, consistency_ratio;
+  int instability;
+  double step_time, time_tol;
+  /* the previous read */
+  const double* prev_flat;
+  int prev_after_reset;
+  double prev_time, prev_energy;
+  int prev_warnings[mjNWARNING];
+} sg_reader;
+
+static int sg_quick_test(const sg_reader* r, const double* now, double time) {
+  const double* before = r->prev_flat;
+  int flags = 0;
+  double sum = 0.0;
+  for (int64_t i = 0; i < r->size; i++) sum += now[i] * now[i] * r->state_weight[i];
+  if (!(sum <= 1.0)) flags |= SG_STATE;
+  int deep = r->max_depth > r->floor;
+  if (deep && r->penetration) {
+    const mjData* d = r->d;
+    for (int i = 0; i < d->ncon; i++) {
+      const mjContact* c = d->contact + i;
+      double depth = c->includemargin - c->dist;
+      int g0 = c->geom[0], g1 = c->geom[1];
+      if (depth > r->floor && c->exclude == 0 && g0 >= 0 && g1 >= 0
+          && depth > r->alarm[(int64_t)g0 * r->ngeom + g1]) {
+        flags |= SG_CONTACT;
+        break;
+      }
+    }
+  }
+  if (r->tunnels) {
+    double moved = 0.0;
+    const double* p1 = now + r->positions_at;
+    const double* p0 = before + r->positions_at;
+    for (int64_t i = 0; i < r->positions_length; i++) {
+      double step = p1[i] - p0[i];
+      moved += step * step * r->move_weight[i];
+    }
+    if (deep || !(moved <= 1.0)) flags |= SG_MOVED;
+  }
+  if (r->kinematics) {
+    for (int64_t i = 0; i < r->nlin; i++) {
+      double bound = r->kinematics_tol[i] + r->slack_scale * now[r->slack_at + i];
+      if (!(fabs(now[r->error_at + i]) <= bound)) {
+        flags |= SG_KINEMATICS;
+        break;
+      }
+    }
+  }
+  if (r->energy_check) {
+    double work = now[r->work_at];
+    if (!r->metered) {
+      work = 0.0;
+      for (int64_t i = 0; i < r->nforce; i++) {
+        int64_t q = r->work_index[i];
+        work += now[r->force_at + i] * r->work_gear[i] * (now[q] - before[q]);
+      }
+    }
+    double residual = r->energy - r->prev_energy - work;
+    double tol = r->prev_after_reset ? r->reset_tol_j : r->tol_j;
+    if (!(residual <= tol)) {
+      flags |= SG_ENERGY;
+    } else if (r->exact) {
+      double constraint = now[r->work_at + 1];
+      double room = before[r->kinetic_at] + now[r->kinetic_at] + tol + fabs(work - constraint);
+      if (constraint > r->consistency_ratio * room) flags |= SG_ENERGY;
+    }
+  }
+  if (r->instability) {
+    for (int w = 0; w < mjNWARNING; w++) {
+      if (r->d->warning[w].number != r->prev_warnings[w]) {
+        flags |= SG_WARNINGS;
+        break;
+      }
+    }
+    if (fabs(time - r->prev_time - r->step_time) > r->time_tol) flags |= SG_TIME;
+  }
+  return flags;
+}
+
+/* Fills `flat` (r->size doubles) from MjData, with MuJoCo's energies and the end-of-step
+   poses computed first; then, if the quick test is on and there was a previous read, tests
+   it against that one. Returns the failed tests' bits (sg_read's enum), 0 when clean. */
+int sg_read(sg_reader* r, double* flat, int after_reset) {
+  const mjModel* m = r->m;
+  mjData* d = r->d;
+  mj_energyPos(m, d);
+  mj_energyVel(m, d);
+  if (r->pose != NULL) {
+    mjData* pose = r->pose;
+    memcpy(pose->qpos, d->qpos, sizeof(double) * m->nq);
+    if (r->mocap) {
+      memcpy(pose->mocap_pos, d->mocap_pos, sizeof(double) * 3 * m->nmocap);
+      memcpy(pose->mocap_quat, d->mocap_quat, sizeof(double) * 4 * m->nmocap);
+    }
+    mj_kinematics(m, pose);
+  }
+  double* at = flat;
+  for (int64_t k = 0; k < r->nparts; k++) {
+    memcpy(at, (const double*)(intptr_t)r->part_address[k],
+           sizeof(double) * r->part_length[k]);
+    at += r->part_length[k];
+  }
+  double max_depth = 0.0;
+  int64_t kept = 0;
+  for (int i = 0; i < d->ncon; i++) {
+    const mjContact* c = d->contact + i;
+    double depth = c->includemargin - c->dist;
+    if (i == 0 || depth > max_depth) max_depth = depth;
+    if (depth > r->floor && (!r->flex || (c->geom[0] >= 0 && c->geom[1] >= 0))) kept++;
+  }
+  r->max_depth = max_depth;
+  r->kept = kept;
+  r->energy = d->energy[0] + d->energy[1];
+  int flags = SG_NO_PREVIOUS;
+  if (r->glance && r->prev_flat != NULL) flags = sg_quick_test(r, flat, d->time);
+  r->prev_flat = flat;
+  r->prev_after_reset = after_reset;
+  r->prev_time = d->time;
+  r->prev_energy = r->energy;
+  for (int w = 0; w < mjNWARNING; w++) r->prev_warnings[w] = d->warning[w].number;
+  return flags;
+}
+
+int64_t sg_reader_size(void) { return (int64_t)sizeof(sg_reader); }
