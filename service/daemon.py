@@ -103,7 +103,7 @@ class Daemon:
         if len(self.registry.all()) >= self.settings.max_runs:
             raise TooMany("max_runs", self.settings.max_runs, "the daemon holds that many runs")
         fp = check_budget(config, self.settings.memory_budget_bytes)
-        run = Run.create(config, self.data_dir)
+        run = Run.create(config, self.data_dir, torch_threads=self.settings.torch_threads)
         run.close()
         self.registry.add(run.id, total_frames, fp.total)
         return run.id
@@ -157,7 +157,8 @@ class Daemon:
             if h is not None:
                 return self._send(h, {"op": "restore", "frame": frame, "mode": mode})
         with self._offline(run_id, "restore (it is about to start)"):
-            return restore_offline(self.data_dir, self.registry, run_id, frame, mode)
+            return restore_offline(self.data_dir, self.registry, run_id, frame, mode,
+                                   self.settings.torch_threads)
 
     def delete(self, run_id: str) -> None:
         """Forget a run that is not active and remove its rows and files from the store."""

@@ -12,10 +12,10 @@ from service.worker_state import Registry
 
 
 def restore_offline(data_dir: Path, registry: Registry, run_id: str, frame: int,
-                    mode: str | None) -> dict[str, Any]:
+                    mode: str | None, torch_threads: int) -> dict[str, Any]:
     from service.run import Run
 
-    with Run.open(data_dir, run_id) as run:
+    with Run.open(data_dir, run_id, torch_threads=torch_threads) as run:
         report = asdict(run.restore(frame, mode=mode))
     registry.truncate_samples(run_id, report["frame_after"])
     rec = registry.get(run_id)

@@ -30,11 +30,17 @@ from service.resume import resume
 from service.state import Counters, Generators, digest
 from service.storage import Commit, Storage
 from service.storage.retention import enforce_retention
+from service.torch_threads import DEFAULT_TORCH_THREADS, set_torch_threads
 from service.views import Progress, StoredViolation, read_restores, read_violations
 
 
 class Run:
-    def __init__(self, config: RunConfig, storage: Storage) -> None:
+    """A run trains in the calling process and sets its torch threads (`torch_threads`,
+    default 1: the fastest for these small networks, see service/torch_threads.py)."""
+
+    def __init__(self, config: RunConfig, storage: Storage,
+                 torch_threads: int = DEFAULT_TORCH_THREADS) -> None:
+        set_torch_threads(torch_threads)
         self.config = config
         self.storage = storage
         self.env, self.guard = make_env(config)
@@ -69,7 +75,8 @@ class Run:
         return self.counters.frame
 
     @classmethod
-    def create(cls, config: RunConfig, data_dir: str | Path) -> Run:
+    def create(cls, config: RunConfig, data_dir: str | Path,
+               torch_threads: int = DEFAULT_TORCH_THREADS) -> Run:
         """A new run; `run.config` is `config` with its guard resolved (service/envs.py:
         resolve_guard), which is what the run stores and reopens with."""
         run_id = uuid.uuid4().hex[:12]
@@ -78,7 +85,7 @@ class Run:
         try:
             config = resolve_guard(config)
             storage.set_config(config.model_dump_json())
-            run = cls(config, storage)
+            run = cls(config, storage, torch_threads)
         except BaseException:
             storage.discard()
             raise
@@ -87,12 +94,13 @@ class Run:
         return run
 
     @classmethod
-    def open(cls, data_dir: str | Path, run_id: str, at_frame: int | None = None) -> Run:
+    def open(cls, data_dir: str | Path, run_id: str, at_frame: int | None = None,
+             torch_threads: int = DEFAULT_TORCH_THREADS) -> Run:
         """Reopen at the newest durable checkpoint (or the newest at or before `at_frame`,
         dropping later ones); its digest is verified against the recorded one."""
         storage, config_json, pending = Storage.open(Path(data_dir), run_id)
         try:
-            run = cls(RunConfig.model_validate_json(config_json), storage)
+            run = cls(RunConfig.model_validate_json(config_json), storage, torch_threads)
             resume(run, at_frame, pending)
         except BaseException:
             storage.close()

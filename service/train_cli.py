@@ -102,17 +102,14 @@ def _progress(run: Any, done: int, total: int, t0: float, final: bool) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    import torch
-
     from service.run import Run
 
-    torch.set_num_threads(args.threads)
     if args.frames < 0:
         raise ValueError(f"--frames must be >= 0, got {args.frames}")
     if args.resume:
-        run = Run.open(Path(args.data_dir), args.resume)
+        run = Run.open(Path(args.data_dir), args.resume, torch_threads=args.threads)
     else:
-        run = Run.create(config_from(args), Path(args.data_dir))
+        run = Run.create(config_from(args), Path(args.data_dir), torch_threads=args.threads)
     print(f"run {run.id} ({run.config.env_id}) in {args.data_dir}", flush=True)
     chunk = max(1, min(args.frames // 50, run.config.block_size) or 1)
     t0 = time.perf_counter()

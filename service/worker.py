@@ -63,7 +63,8 @@ class Worker:
         deadline = time.monotonic() + OPEN_RETRY_S
         while True:
             try:
-                self.run = Run.open(Path(self.opts.data_dir), self.opts.run_id)
+                self.run = Run.open(Path(self.opts.data_dir), self.opts.run_id,
+                                    torch_threads=self.opts.torch_threads)
                 break
             except Conflict:
                 if time.monotonic() > deadline:
@@ -163,9 +164,6 @@ def worker_main(opts: WorkerOptions, conn: Connection) -> None:
     _die_with_parent(opts.parent_pid)
     # Ctrl-C reaches the whole process group; the daemon decides how its workers stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import torch
-
-    torch.set_num_threads(opts.torch_threads)
     worker = Worker(opts, conn)
     signal.signal(signal.SIGTERM, lambda *_: setattr(worker, "stop_reason", "interrupted"))
     try:

@@ -1,0 +1,45 @@
+"""A Run sets the process's torch threads (default 1, as the daemon's workers), whatever
+torch started with; in a fresh process, since the count is process-wide."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from service.errors import InvalidValue
+from service.torch_threads import set_torch_threads
+
+ROOT = Path(__file__).resolve().parents[2]
+PROBE = """
+import json, sys, torch
+sys.path.insert(0, "tests/service")
+from service_support import small_config
+from service import Run
+torch.set_num_threads(3)  # as torch starts on a 3-core machine
+seen = {}
+with Run.create(small_config(), sys.argv[1]) as run:
+    seen["create"] = torch.get_num_threads()
+    run_id = run.id
+torch.set_num_threads(3)
+with Run.open(sys.argv[1], run_id, torch_threads=2) as run:
+    seen["open_2"] = torch.get_num_threads()
+with Run.open(sys.argv[1], run_id) as run:
+    seen["open"] = torch.get_num_threads()
+print(json.dumps(seen))
+"""
+
+
+def test_a_run_sets_torch_threads_default_one(tmp_path: Path) -> None:
+    out = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path / "data")], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120, check=True)
+    assert json.loads(out.stdout.splitlines()[-1]) == {"create": 1, "open_2": 2, "open": 1}
+
+
+@pytest.mark.parametrize("n", [0, -1, 1.5, True])
+def test_a_bad_thread_count_is_refused(n: object) -> None:
+    with pytest.raises(InvalidValue, match="torch_threads"):
+        set_torch_threads(n)  # type: ignore[arg-type]
