@@ -44,7 +44,12 @@ paths:
       tags:
       - ops
       summary: Prometheus
-      description: Prometheus text format, per run and per detector.
+      description: 'Prometheus text format, per run and per detector. A run''s series carry only its id,
+        so
+
+        they stay one series across state changes; its state is `simguard_run_state` (1 for the
+
+        state it is in, 0 for the others).'
       operationId: prometheus_metrics_get
       responses:
         '200':
@@ -66,7 +71,10 @@ paths:
       tags:
       - detectors
       summary: Detectors
-      description: The guard's detectors (in causal order) and the shipped per-model thresholds.
+      description: 'The guard''s detectors (in causal order) and the shipped per-model thresholds (read
+        from
+
+        the package''s files: a plain `def`, off the event loop).'
       operationId: detectors_api_v1_detectors_get
       responses:
         '200':
@@ -148,6 +156,7 @@ paths:
       tags:
       - runs
       summary: Create Run
+      description: Builds the env, the networks and the first checkpoint (in the thread pool).
       operationId: create_run_api_v1_runs_post
       requestBody:
         content:
@@ -188,6 +197,12 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '422':
           description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: the body is not sent as application/json
           content:
             application/json:
               schema:
@@ -538,6 +553,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: the body is not sent as application/json
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
   /api/v1/runs/{run_id}/metrics:
     get:
       tags:
@@ -651,7 +672,16 @@ paths:
             minLength: 1
             maxLength: 64
           - type: 'null'
+          description: only this detector's
+          enum:
+          - instability
+          - kinematics
+          - penetration
+          - tunnelling
+          - energy
+          - non_finite
           title: Detector
+        description: only this detector's
       - name: limit
         in: query
         required: false

@@ -52,3 +52,15 @@ class CorruptFile(SimguardError):
     def __init__(self, path: object, reason: str) -> None:
         super().__init__(f"{path}: {reason}")
         self.path = str(path)
+
+
+class UnsupportedMediaType(SimguardError):
+    """A request body in a format the API does not read (it reads JSON only)."""
+
+    http_status = 415
+
+    def __init__(self, content_type: str | None) -> None:
+        given = "no Content-Type" if content_type is None else f"Content-Type {content_type!r}"
+        super().__init__(f"content-type={content_type!r}: a request body must be JSON, sent "
+                         f"with 'Content-Type: application/json' (got {given})")
+        self.field, self.value = "content-type", content_type

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
@@ -11,6 +12,13 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 def _cpu_count() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def package_scenes_dir() -> Path | None:
+    """The installed `scenes` package's directory (found, not imported)."""
+    spec = importlib.util.find_spec("scenes")
+    locations = spec.submodule_search_locations if spec is not None else None
+    return Path(next(iter(locations))) if locations else None
 
 
 def _half_of_memory() -> int:
@@ -41,6 +49,11 @@ class Settings(BaseSettings):
     default_run_frames: int | None = Field(default=200_000, ge=1)
     max_body_bytes: int = Field(default=64 << 10, ge=1024)
     torch_threads: int = Field(default=1, ge=1)
+    # env_kwargs values that name files must lie in here (the API refuses others); None: no
+    # files at all. Default: the package's own scenes (service/env_files.py).
+    scenes_dir: Path | None = Field(default_factory=package_scenes_dir)
+    # listen beyond loopback without api_token (refused otherwise: service/exposure.py)
+    insecure: bool = False
     status_interval_s: float = Field(default=0.5, gt=0.0, le=10.0)
     stop_timeout_s: float = Field(default=30.0, gt=0.0)
     log_level: str = "info"
@@ -49,6 +62,11 @@ class Settings(BaseSettings):
     @classmethod
     def _empty_token_is_none(cls, v: object) -> object:
         return None if v == "" else v
+
+    @field_validator("scenes_dir", mode="before")
+    @classmethod
+    def _empty_scenes_is_none(cls, v: object) -> object:
+        return None if v in ("", "none") else v
 
     @field_validator("default_run_env", mode="before")
     @classmethod

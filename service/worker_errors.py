@@ -37,8 +37,9 @@ class Unauthorized(SimguardError):
 class BodyTooLarge(SimguardError):
     http_status = 413
 
-    def __init__(self, size: int, limit: int) -> None:
-        super().__init__(f"request body of {size} bytes exceeds the limit of {limit} bytes")
+    def __init__(self, size: int, limit: int, at_least: bool = False) -> None:
+        of = f"of more than {size} bytes (not read further)" if at_least else f"of {size} bytes"
+        super().__init__(f"request body {of} exceeds the limit of {limit} bytes")
         self.field, self.value = "body", size
 
 

@@ -14,6 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from service.api import errors, routes_ops, routes_records, routes_runs
 from service.api.body_limit import BodyLimit
+from service.api.content_type import RequireJson
 from service.api.run_view import RunViews
 from service.api.store_view import StoreView
 from service.daemon import Daemon, default_config
@@ -28,9 +29,6 @@ def create_app(settings: Settings, start_daemon: bool = True) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        import torch
-
-        torch.set_num_threads(settings.torch_threads)  # run creation happens in this process
         daemon = Daemon(settings)
         app.state.daemon = daemon
         app.state.store = StoreView(Path(settings.data_dir))
@@ -55,6 +53,7 @@ def create_app(settings: Settings, start_daemon: bool = True) -> FastAPI:
     app.include_router(routes_runs.router)
     app.include_router(routes_records.router)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(RequireJson)  # outermost: refuses a non-JSON body before reading it
     app.mount("/static", StaticFiles(directory=DASHBOARD), name="static")
 
     @app.get("/", include_in_schema=False)

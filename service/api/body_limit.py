@@ -8,6 +8,10 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from service.api.errors import from_service_error
 from service.worker_errors import BodyTooLarge
 
+# A streamed body over the limit is read on (not kept) up to this many times the limit, so
+# the 413 names its real size and a client that sends all before it reads gets the answer.
+DRAIN_FACTOR = 16
+
 
 class BodyLimit:
     def __init__(self, app: ASGIApp, limit: int) -> None:
@@ -25,16 +29,18 @@ class BodyLimit:
         chunks: list[bytes] = []
         size = 0
         more = True
-        while more:
+        while more and size <= self.limit:
             msg = await receive()
             if msg["type"] != "http.request":
                 break
             chunks.append(msg.get("body", b""))
             size += len(chunks[-1])
             more = msg.get("more_body", False)
-            if size > self.limit:
-                await from_service_error(BodyTooLarge(size, self.limit))(scope, receive, send)
-                return
+        if size > self.limit:
+            size, more = await self._drain(receive, size, more)
+            await from_service_error(BodyTooLarge(size, self.limit, at_least=more))(
+                scope, receive, send)
+            return
         body = b"".join(chunks)
         sent = False
 
@@ -46,3 +52,13 @@ class BodyLimit:
             return await receive()
 
         await self.app(scope, replay, send)
+
+    async def _drain(self, receive: Receive, size: int, more: bool) -> tuple[int, bool]:
+        """Count the rest of an oversized body without keeping it; (size, more left)."""
+        while more and size <= DRAIN_FACTOR * self.limit:
+            msg = await receive()
+            if msg["type"] != "http.request":
+                return size, True
+            size += len(msg.get("body", b""))
+            more = msg.get("more_body", False)
+        return size, more

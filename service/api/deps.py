@@ -1,5 +1,8 @@
 """Typed dependencies: the daemon, settings and store view built at start-up (app.state), and
-bearer-token checks for mutations (and reads, when auth_reads is set)."""
+bearer-token checks for mutations (and reads, when auth_reads is set).
+
+All are `async def` on purpose: none of them blocks, and FastAPI would run a plain `def`
+dependency in its thread pool, a thread hop per dependency per request."""
 
 from __future__ import annotations
 
@@ -18,22 +21,22 @@ from service.worker_errors import Unauthorized
 bearer = HTTPBearer(auto_error=False, description="SIMGUARD_API_TOKEN, when the daemon has one")
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_daemon(request: Request) -> Daemon:
+async def get_daemon(request: Request) -> Daemon:
     daemon: Daemon = request.app.state.daemon
     return daemon
 
 
-def get_views(request: Request) -> RunViews:
+async def get_views(request: Request) -> RunViews:
     views: RunViews = request.app.state.views
     return views
 
 
-def get_store(request: Request) -> StoreView:
+async def get_store(request: Request) -> StoreView:
     store: StoreView = request.app.state.store
     return store
 
@@ -55,11 +58,11 @@ def _check(settings: Settings, creds: HTTPAuthorizationCredentials | None) -> No
         raise Unauthorized("wrong bearer token")
 
 
-def require_write(settings: SettingsDep, creds: Credentials) -> None:
+async def require_write(settings: SettingsDep, creds: Credentials) -> None:
     _check(settings, creds)
 
 
-def require_read(settings: SettingsDep, creds: Credentials) -> None:
+async def require_read(settings: SettingsDep, creds: Credentials) -> None:
     if settings.auth_reads:
         _check(settings, creds)
 

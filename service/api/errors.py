@@ -24,6 +24,8 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         (401, "missing or wrong bearer token"), (404, "unknown run"),
         (409, "wrong state, or a frame that cannot be restored"),
         (413, "request body too large"), (422, "invalid input"))}
+JSON_BODY_RESPONSES: dict[int | str, dict[str, Any]] = {
+    415: {"model": ErrorBody, "description": "the body is not sent as application/json"}}
 
 
 def _jsonable(value: Any) -> Any:

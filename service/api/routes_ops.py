@@ -1,4 +1,6 @@
-"""Operations: /healthz, /readyz, Prometheus /metrics, and /api/v1 detectors and info."""
+"""Operations: /healthz, /readyz, Prometheus /metrics, and /api/v1 detectors and info. Routes
+that read SQLite or files are plain `def` (FastAPI's thread pool); the `async` ones touch
+neither."""
 
 from __future__ import annotations
 
@@ -45,23 +47,29 @@ async def readyz(daemon: DaemonDep) -> Response:
                        401: {"description": "missing or wrong bearer token", "content": {
                            "application/json": {
                                "schema": {"$ref": "#/components/schemas/ErrorBody"}}}}})
-async def prometheus(daemon: DaemonDep, store: StoreDep) -> PlainTextResponse:
-    """Prometheus text format, per run and per detector."""
+def prometheus(daemon: DaemonDep, store: StoreDep) -> PlainTextResponse:
+    """Prometheus text format, per run and per detector. A run's series carry only its id, so
+    they stay one series across state changes; its state is `simguard_run_state` (1 for the
+    state it is in, 0 for the others)."""
     records = daemon.registry.all()
     by_state = {s: 0 for s in STATES}
-    lines = ["# HELP simguard_run_frame Next frame a run collects.",
+    frame = ["# HELP simguard_run_frame Next frame a run collects.",
              "# TYPE simguard_run_frame gauge"]
     fps = ["# HELP simguard_run_fps Frames per second over the last status interval.",
            "# TYPE simguard_run_fps gauge"]
+    state = ["# HELP simguard_run_state The run's state: 1 for the one it is in, else 0.",
+             "# TYPE simguard_run_state gauge"]
     for rec in records:
         by_state[rec.state] = by_state.get(rec.state, 0) + 1
         live = daemon.live(rec.id)
         st = live or rec.status
-        lab = f'run="{rec.id}",state="{rec.state}"'
-        lines.append(f"simguard_run_frame{{{lab}}} {int(st.get('frame', 0))}")
+        run = f'run="{rec.id}"'
+        frame.append(f"simguard_run_frame{{{run}}} {int(st.get('frame', 0))}")
         rate = float(live.get("fps") or 0.0) if live and rec.state == "running" else 0.0
-        fps.append(f"simguard_run_fps{{{lab}}} {rate}")
-    lines += fps
+        fps.append(f"simguard_run_fps{{{run}}} {rate}")
+        state += [f'simguard_run_state{{{run},state="{s}"}} {int(s == rec.state)}'
+                  for s in STATES]
+    lines = [*frame, *fps, *state]
     lines += ["# HELP simguard_runs Runs by state.", "# TYPE simguard_runs gauge"]
     lines += [f'simguard_runs{{state="{s}"}} {n}' for s, n in by_state.items()]
     known = {r.id for r in records}
@@ -81,8 +89,9 @@ async def prometheus(daemon: DaemonDep, store: StoreDep) -> PlainTextResponse:
 
 @router.get("/api/v1/detectors", response_model=DetectorList, tags=["detectors"],
             dependencies=[Read], responses={401: ERROR_RESPONSES[401]})
-async def detectors() -> Response:
-    """The guard's detectors (in causal order) and the shipped per-model thresholds."""
+def detectors() -> Response:
+    """The guard's detectors (in causal order) and the shipped per-model thresholds (read from
+    the package's files: a plain `def`, off the event loop)."""
     profiles = {name: asdict(p) for name, p in sorted(shipped_profiles().items())}
     return json_response(DetectorList(
         detectors=[DetectorOut(name=n, order=i) for i, n in enumerate(DETECTOR_ORDER)],
@@ -90,7 +99,7 @@ async def detectors() -> Response:
 
 
 @router.get("/api/v1/info", response_model=Info, tags=["ops"])
-async def info(settings: SettingsDep) -> Response:
+def info(settings: SettingsDep) -> Response:
     """What the dashboard needs to know before it polls: is a token needed?"""
     return json_response(Info(version=_version(), auth=settings.token is not None,
                               auth_reads=settings.auth_reads,

@@ -6,6 +6,8 @@ import pytest
 from api_support import tiny_run
 from fastapi.testclient import TestClient
 
+from detectors import DETECTOR_ORDER
+
 RUNS = "/api/v1/runs"
 
 
@@ -96,8 +98,24 @@ def test_oversized_body_is_413(client) -> None:
         for _ in range(10):
             yield b"x" * 1000
 
-    _error(client.post(RUNS, content=chunks(), headers={"content-type": "application/json"}),
-           413, "body")
+    body = _error(client.post(RUNS, content=chunks(),
+                              headers={"content-type": "application/json"}), 413, "body")
+    assert body["value"] == 10_000, body  # chunks under real uvicorn: tests/api/test_bodies.py
+
+
+@pytest.mark.parametrize("content_type", [None, "text/plain", "application/x-www-form-urlencoded"])
+def test_a_body_not_sent_as_json_is_415_naming_the_content_type(client, content_type) -> None:
+    headers = {} if content_type is None else {"content-type": content_type}
+    r = client.post(RUNS, content=b'{"env_id": "CartPole-v1"}', headers=headers)
+    body = _error(r, 415, "content-type")
+    assert body["value"] == content_type and "application/json" in body["message"], body
+    r = client.post(f"{RUNS}/nosuchrun/restore", content=b'{"frame": 0}', headers=headers)
+    assert r.status_code == 415, r.text
+    # a +json type is JSON; a command without a body needs no Content-Type
+    ok = client.post(RUNS, content=b'{"env_id": "NoSuchEnv-v0"}',
+                     headers={"content-type": "application/merge-patch+json"})
+    assert ok.status_code == 422 and ok.json()["field"] == "env_id", ok.text
+    assert client.post(f"{RUNS}/nosuchrun/pause").status_code == 404
 
 
 def test_unknown_run_is_404(client) -> None:
@@ -128,6 +146,16 @@ def test_bad_query_parameters_are_422(client, stopped_run) -> None:
     _error(client.get(f"{RUNS}/{stopped_run}/metrics?since=abc"), 422, "since")
     _error(client.get(f"{RUNS}/{stopped_run}/metrics?limit=0"), 422, "limit")
     _error(client.get(f"{RUNS}/{stopped_run}/violations?since_id=-5"), 422, "since_id")
+
+
+def test_an_unknown_detector_filter_is_422_naming_the_known_ones(client, stopped_run) -> None:
+    body = _error(client.get(f"{RUNS}/{stopped_run}/violations?detector=bogus"), 422,
+                  "detector")
+    assert body["value"] == "bogus"
+    assert all(name in body["message"] for name in DETECTOR_ORDER), body
+    for name in (*DETECTOR_ORDER, "non_finite"):  # every real name still filters
+        r = client.get(f"{RUNS}/{stopped_run}/violations?detector={name}")
+        assert r.status_code == 200 and r.json()["violations"] == [], r.text
 
 
 def test_unknown_route_and_method_are_json(client) -> None:

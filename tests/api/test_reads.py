@@ -38,7 +38,15 @@ def test_a_created_run_is_listed_with_etag_and_304(make_client, tmp_path: Path) 
     listed = c.get("/api/v1/runs").json()["runs"]
     assert [r["id"] for r in listed] == [run["id"]]
     text = c.get("/metrics").text
-    assert f'simguard_run_frame{{run="{run["id"]}",state="stopped"}} 0' in text
+    rid = run["id"]
+    # one series per run whatever its state; the state has its own, 1 for the one it is in
+    assert f'simguard_run_frame{{run="{rid}"}} 0' in text.splitlines()
+    assert f'simguard_run_fps{{run="{rid}"}} 0.0' in text.splitlines()
+    assert not [ln for ln in text.splitlines()
+                if ln.startswith(("simguard_run_frame", "simguard_run_fps")) and "state=" in ln]
+    assert f'simguard_run_state{{run="{rid}",state="stopped"}} 1' in text
+    assert f'simguard_run_state{{run="{rid}",state="running"}} 0' in text
+    assert sum(ln.startswith(f'simguard_run_state{{run="{rid}"') for ln in text.splitlines()) == 6
     assert 'simguard_runs{state="stopped"} 1' in text
     assert (tmp_path / "data" / "runs" / run["id"]).is_dir()
     assert c.delete(f"/api/v1/runs/{run['id']}").status_code == 204
