@@ -1,4 +1,6 @@
-# simguard daemon: `docker build -f docker/Dockerfile -t simguard .` from the repository root.
+# simguard daemon: `docker build -f docker/Dockerfile -t simguard .` from the repository root
+# (.dockerignore keeps the context to what is copied below). It listens on 0.0.0.0, so it starts
+# only with a token (`-e SIMGUARD_API_TOKEN=...`) or with SIMGUARD_INSECURE=1.
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 \

@@ -11,7 +11,11 @@ services:
       - simguard-data:/data
     environment:
       SIMGUARD_MAX_CONCURRENT_RUNS: "2"
-      # SIMGUARD_API_TOKEN: "change-me"   # mutations then need Authorization: Bearer
+      # It listens on 0.0.0.0 inside the container: it refuses to start without a token
+      # (`SIMGUARD_API_TOKEN=... docker compose ... up`; mutations then need
+      # Authorization: Bearer) unless SIMGUARD_INSECURE=1 is set.
+      SIMGUARD_API_TOKEN: "${SIMGUARD_API_TOKEN:-}"
+      SIMGUARD_INSECURE: "${SIMGUARD_INSECURE:-false}"
       # SIMGUARD_DEFAULT_RUN_ENV: ""       # no demonstration run
     # runs checkpoint on SIGTERM; give them time before the engine kills the container
     stop_grace_period: 60s

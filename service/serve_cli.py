@@ -19,6 +19,7 @@ FLAGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("--max-concurrent-runs", {"type": int}), ("--memory-budget-bytes", {"type": int}),
     ("--default-run-env", {"help": "env of the run created in an empty data dir ('': none)"}),
     ("--default-run-frames", {"type": int}),
+    ("--insecure", {"action": "store_true", "help": "listen beyond loopback without a token"}),
 )
 
 
@@ -45,6 +46,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from service.api.app import create_app
+    from service.exposure import check_exposure
     from service.settings import Settings
 
     given = {name[2:].replace("-", "_"): getattr(args, name[2:].replace("-", "_"))
@@ -52,6 +54,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.no_default_run:
         given["default_run_env"] = ""
     settings = Settings(**{k: v for k, v in given.items() if v is not None})
+    check_exposure(settings)  # beyond loopback: a token or --insecure, before anything else
     logging.basicConfig(level=settings.log_level.upper(),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     host = f"[{settings.host}]" if ":" in settings.host else settings.host

@@ -11,12 +11,17 @@ import shutil
 import signal
 import sqlite3
 import subprocess
+import sys
 from pathlib import Path
 
 import httpx
 import pytest
 import yaml
 from api_support import ROOT, free_port, start_daemon, wait_for
+
+from service.errors import InvalidValue
+from service.exposure import check_exposure
+from service.settings import Settings
 
 DOCKERFILE = ROOT / "docker" / "Dockerfile"
 
@@ -61,9 +66,103 @@ def test_dockerfile_shape() -> None:
         svc["volumes"]
 
 
+def _program(name: str) -> str | None:
+    """The CMD's program: on PATH, or beside this interpreter (a venv not on PATH)."""
+    beside = Path(sys.executable).parent / name
+    return shutil.which(name) or (str(beside) if beside.is_file() else None)
+
+
+def _compose_env() -> dict[str, str]:
+    """compose.yaml's environment, its ${VAR:-default} filled in from an empty environment."""
+    compose = yaml.safe_load((ROOT / "docker" / "compose.yaml").read_text())
+    raw = compose["services"]["simguard"]["environment"]
+    return {k: re.sub(r"\$\{[A-Z_]+:-([^}]*)\}", r"\1", str(v)) for k, v in raw.items()}
+
+
+@pytest.mark.parametrize("source", ["Dockerfile", "compose.yaml"])
+def test_the_container_refuses_to_listen_on_all_interfaces_without_a_token(
+        tmp_path: Path, source: str) -> None:
+    cmd = _exec_form("CMD")
+    exe = _program(cmd[0])
+    assert exe is not None, f"{cmd[0]} is not installed"
+    port = free_port()
+    data = tmp_path / "data"
+    # the image's environment as the container gets it: 0.0.0.0, no token
+    env = {**_env(), **(_compose_env() if source == "compose.yaml" else {}),
+           "SIMGUARD_PORT": str(port), "SIMGUARD_DATA_DIR": str(data)}
+    assert env["SIMGUARD_HOST"] == "0.0.0.0" and not env.get("SIMGUARD_API_TOKEN")
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("SIMGUARD_")}
+    done = subprocess.run([exe, *cmd[1:]], env={**clean, **env}, capture_output=True,
+                          text=True, timeout=60)
+    out = done.stdout + done.stderr
+    assert done.returncode != 0, out
+    assert "host='0.0.0.0'" in out and "SIMGUARD_API_TOKEN" in out and "SIMGUARD_INSECURE" in out
+    assert "Traceback" not in out, out
+    assert not data.exists()  # refused before anything was created
+
+
+def test_exposure_needs_a_token_or_insecure_beyond_loopback() -> None:
+    for host in ("127.0.0.1", "localhost", "::1", "[::1]", "127.0.0.2"):
+        check_exposure(Settings(host=host))
+    for host in ("0.0.0.0", "::", "192.168.1.5", "example.org"):
+        with pytest.raises(InvalidValue, match="SIMGUARD_API_TOKEN") as err:
+            check_exposure(Settings(host=host))
+        assert err.value.field == "host" and err.value.value == host
+        check_exposure(Settings(host=host, api_token="s3cret"))
+        check_exposure(Settings(host=host, insecure=True))
+    with pytest.raises(InvalidValue):
+        check_exposure(Settings(host="0.0.0.0", api_token=""))  # an empty token is none
+
+
+def _ignored(rel: str, rules: list[tuple[bool, re.Pattern[str]]]) -> bool:
+    """Docker's rule: the last pattern matching the path or one of its parents decides."""
+    parts = rel.split("/")
+    prefixes = ["/".join(parts[:i]) for i in range(1, len(parts) + 1)]
+    out = False
+    for negate, pattern in rules:
+        if any(pattern.fullmatch(p) for p in prefixes):
+            out = not negate
+    return out
+
+
+def _dockerignore() -> list[tuple[bool, re.Pattern[str]]]:
+    rules = []
+    for line in (ROOT / ".dockerignore").read_text().splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        negate, pat = line.startswith("!"), line.lstrip("!").strip("/")
+        rx = re.escape(pat).replace(r"\*\*/", "(?:.*/)?").replace(r"\*", "[^/]*")
+        rules.append((negate, re.compile(rx.replace(r"\?", "[^/]"))))
+    return rules
+
+
+def test_the_build_context_holds_only_what_the_image_copies() -> None:
+    rules = _dockerignore()
+    sent: dict[str, int] = {}
+    for dirpath, dirnames, filenames in os.walk(ROOT):
+        rel_dir = Path(dirpath).relative_to(ROOT).as_posix()
+        rel_dir = "" if rel_dir == "." else rel_dir + "/"
+        # no rule re-includes anything under an ignored directory here: skip its walk
+        dirnames[:] = [d for d in dirnames if not _ignored(rel_dir + d, rules)]
+        for f in filenames:
+            if not _ignored(rel_dir + f, rules):
+                sent[rel_dir + f] = (Path(dirpath) / f).stat().st_size
+    tops = {p.split("/")[0] for p in sent}
+    copied = {r.split()[0].rstrip("/") for w, r in _instructions() if w == "COPY"}
+    for src in copied:
+        assert any(p == src or p.startswith(src + "/") for p in sent), src
+    assert tops <= {"pyproject.toml", "README.md", "detectors", "scenes", "service"}, tops
+    assert not [p for p in sent if "__pycache__" in p or p.endswith(".pyc")]
+    assert sum(sent.values()) < 10 << 20, sum(sent.values())
+    for kept_out in (".venv/bin/python", ".git/HEAD", "tests/api/test_container.py",
+                     "simguard-data/simguard.db", "docs/x.png", "bench/results/x.json"):
+        assert _ignored(kept_out, rules), kept_out
+
+
 def test_the_container_command_line_runs_outside_a_container(tmp_path: Path) -> None:
     cmd = _exec_form("CMD")
-    exe = shutil.which(cmd[0])
+    exe = _program(cmd[0])
     if exe is None or subprocess.run([exe, "serve", "--help"], capture_output=True,
                                      timeout=60).returncode != 0:
         pytest.skip("`simguard serve` is not wired into service/cli.py yet "
