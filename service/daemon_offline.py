@@ -1,5 +1,6 @@
-"""Operations on a run that has no worker, done in the daemon's process: a restore in place
-and a delete. The daemon holds the run (no worker may start it) while one runs."""
+"""Operations on a run that has no worker: a restore in place and a delete, done in the
+daemon's process (the daemon holds the run: no worker may start it while one runs), and
+`simguard restore`, which keeps the daemon's records in step when no daemon runs."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from service.errors import NotFound
-from service.worker_state import Registry
+from service.torch_threads import DEFAULT_TORCH_THREADS
+from service.worker_state import DB_NAME, Registry
 
 
 def restore_offline(data_dir: Path, registry: Registry, run_id: str, frame: int,
@@ -21,6 +23,27 @@ def restore_offline(data_dir: Path, registry: Registry, run_id: str, frame: int,
     rec = registry.get(run_id)
     registry.set_status(run_id, {**rec.status, "frame": report["frame_after"]})
     return report
+
+
+def restore_report(data_dir: Path, run_id: str, frame: int, mode: str | None) -> dict[str, Any]:
+    """`simguard restore` (the caller holds the data directory's lock, so no daemon runs): a
+    run the daemon has is restored as the daemon would (its curve and frame follow), any
+    other run in its store alone."""
+    from service.run import Run
+    from service.worker_errors import RunNotFound
+
+    if (data_dir / DB_NAME).exists():
+        registry = Registry(data_dir)
+        try:
+            registry.require(run_id)
+            return restore_offline(data_dir, registry, run_id, frame, mode,
+                                   DEFAULT_TORCH_THREADS)
+        except RunNotFound:
+            pass
+        finally:
+            registry.close()
+    with Run.open(data_dir, run_id, torch_threads=DEFAULT_TORCH_THREADS) as run:
+        return asdict(run.restore(frame, mode=mode))
 
 
 def delete_offline(data_dir: Path, registry: Registry, run_id: str) -> int:

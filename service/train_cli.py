@@ -1,4 +1,5 @@
-"""`simguard train | runs | restore`: flags built from RunConfig's fields, a progress line."""
+"""`simguard train | runs | restore`: flags built from RunConfig's fields (over a --config
+file), a progress line. Heavy modules are imported by the command that needs them."""
 
 from __future__ import annotations
 
@@ -9,17 +10,22 @@ import time
 import types
 import typing
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from service.config import RunConfig
+from service.errors import InvalidValue
 
-SKIP = {"env_id", "env_kwargs"}
-GUARD_HELP = {
+if TYPE_CHECKING:
+    from service.config import RunConfig
+
+SKIP = {"env_id"}  # the positional argument
+FLAG_HELP = {
     "guard_profile": "a profile JSON file, or the profile inline as a JSON object "
                      "(detectors.Profile's fields); read once, when the run is created",
     "guard_detectors": "the detectors to run, e.g. instability,penetration (default: all)",
     "calibrate_steps": "calibrate the guard on this many steps of the run's env first "
                        "(0: no; else >= 10)",
+    "env_kwargs": 'the env\'s keyword arguments as a JSON object, e.g. \'{"random_start_fraction": '
+                  '0.5}\' (replaces the --config file\'s)',
 }
 
 
@@ -67,24 +73,70 @@ def path_or_json(text: str) -> str | dict[str, Any]:
     return value
 
 
+def json_object(text: str) -> dict[str, Any]:
+    """`--env-kwargs`: a JSON object."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON ({exc}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
+
+
 def name_list(text: str) -> tuple[str, ...]:
     return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
 def add_config_flags(p: argparse.ArgumentParser) -> None:
-    special: dict[str, Any] = {"guard_profile": path_or_json, "guard_detectors": name_list}
+    from service.config import RunConfig
+
+    special: dict[str, Any] = {"guard_profile": path_or_json, "guard_detectors": name_list,
+                               "env_kwargs": json_object}
     for name, info in RunConfig.model_fields.items():
         if name in SKIP:
             continue
         kind, choices = (special[name], None) if name in special else _flag_type(info.annotation)
         p.add_argument("--" + name.replace("_", "-"), dest=name, type=kind, choices=choices,
-                       default=None, help=GUARD_HELP.get(name, f"default: {info.default}"))
+                       default=None, help=FLAG_HELP.get(name, f"default: {info.default}"))
+
+
+def read_config_file(path: Path) -> dict[str, Any]:
+    """A run's config file: RunConfig's fields as a JSON (.json) or YAML object."""
+    import yaml
+
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InvalidValue("config", str(path), f"cannot be read: {exc.strerror}") from None
+    try:
+        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidValue("config", str(path), f"not JSON: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}: " if mark is not None else ""
+        problem = getattr(exc, "problem", None) or "cannot be parsed"
+        raise InvalidValue("config", str(path), f"not YAML: {where}{problem}") from None
+    if not isinstance(data, dict):
+        raise InvalidValue("config", str(path),
+                           f"must hold RunConfig's fields as a mapping, not {type(data).__name__}")
+    return data
 
 
 def config_from(args: argparse.Namespace) -> RunConfig:
-    given = {k: getattr(args, k) for k in RunConfig.model_fields
-             if k not in SKIP and getattr(args, k, None) is not None}
-    return RunConfig(env_id=args.env_id, **given)
+    """The --config file's fields (if any), each replaced by the flag that gives it."""
+    from service.config import RunConfig
+
+    fields: dict[str, Any] = {} if args.config is None else read_config_file(args.config)
+    fields.update({k: getattr(args, k) for k in RunConfig.model_fields
+                   if k not in SKIP and getattr(args, k, None) is not None})
+    if args.env_id is not None:
+        fields["env_id"] = args.env_id
+    if "env_id" not in fields:
+        raise InvalidValue("env_id", None, "give the env id (the first argument) or a --config "
+                           "file that has env_id")
+    return RunConfig(**fields)
 
 
 def _progress(run: Any, done: int, total: int, t0: float, final: bool) -> None:
@@ -101,15 +153,33 @@ def _progress(run: Any, done: int, total: int, t0: float, final: bool) -> None:
         print(line, file=sys.stderr, flush=True)
 
 
+def existing_data_dir(args: argparse.Namespace) -> Path:
+    """`--data-dir` of a command that reads runs: told at once (before any heavy import) when
+    it does not exist."""
+    data_dir = Path(args.data_dir)
+    if not data_dir.is_dir():
+        raise InvalidValue("data_dir", str(data_dir), "no such directory")
+    return data_dir
+
+
 def cmd_train(args: argparse.Namespace) -> int:
+    """The flags and the config file are checked before the data directory is touched: a bad
+    value leaves nothing behind."""
+    if args.frames < 0:
+        raise InvalidValue("frames", args.frames, "must be >= 0")
+    if args.resume:
+        existing_data_dir(args)
+    config = None if args.resume else config_from(args)
+    return _train(args, config)
+
+
+def _train(args: argparse.Namespace, config: RunConfig | None) -> int:
     from service.run import Run
 
-    if args.frames < 0:
-        raise ValueError(f"--frames must be >= 0, got {args.frames}")
-    if args.resume:
+    if config is None:
         run = Run.open(Path(args.data_dir), args.resume, torch_threads=args.threads)
     else:
-        run = Run.create(config_from(args), Path(args.data_dir), torch_threads=args.threads)
+        run = Run.create(config, Path(args.data_dir), torch_threads=args.threads)
     print(f"run {run.id} ({run.config.env_id}) in {args.data_dir}", flush=True)
     chunk = max(1, min(args.frames // 50, run.config.block_size) or 1)
     t0 = time.perf_counter()
@@ -127,38 +197,45 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_runs(args: argparse.Namespace) -> int:
-    from service.views import list_runs
+    from service.runs_table import list_runs, table
 
-    rows = list_runs(Path(args.data_dir))
-    head = ("run", "env", "frame", "status", "checkpoints", "oldest", "violations", "restores")
-    table = [head, *[tuple(str(x) for x in r) for r in rows]]
-    widths = [max(len(r[i]) for r in table) for i in range(len(head))]
-    for r in table:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    data_dir = existing_data_dir(args)
+    rows = list_runs(data_dir)
+    if not rows:
+        print(f"no runs in {data_dir}", file=sys.stderr)
+        return 0
+    print(table(rows))
     return 0
 
 
 def cmd_restore(args: argparse.Namespace) -> int:
-    from service.run import Run
+    from service.daemon_offline import restore_report
 
-    with Run.open(Path(args.data_dir), args.run) as run:
-        r = run.restore(args.frame, mode=args.mode)
-        print(f"restored run {run.id} to frame {r.frame_after} ({r.mode}"
-              + (f", checkpoint {r.checkpoint_frame}" if r.checkpoint_frame is not None
-                 else f", case {r.case}")
-              + f"): {r.frames_discarded} frames discarded, {r.quarantined} quarantined, "
-              f"weights {r.weights_source}, {r.seconds * 1000:.1f} ms")
+    r = restore_report(existing_data_dir(args), args.run, args.frame, args.mode)
+    print(f"restored run {args.run} to frame {r['frame_after']} ({r['mode']}"
+          + (f", checkpoint {r['checkpoint_frame']}" if r["checkpoint_frame"] is not None
+             else f", case {r['case']}")
+          + f"): {r['frames_discarded']} frames discarded, {r['quarantined']} quarantined, "
+          f"weights {r['weights_source']}, {r['seconds'] * 1000:.1f} ms")
     return 0
 
 
-def add_subcommands(sub: Any) -> None:
+def add_subcommands(sub: Any, config_flags: bool = True) -> None:
+    """train, runs and restore; `config_flags=False` leaves out train's RunConfig flags, whose
+    import costs seconds (a parser for another command needs none)."""
     p = sub.add_parser("train", help="train a DQN-family agent with the physics guard")
-    p.add_argument("env_id", help="gymnasium env id, e.g. CartPole-v1 or Hopper-v5")
+    p.add_argument("env_id", nargs="?", default=None,
+                   help="gymnasium env id, e.g. CartPole-v1 or Hopper-v5 (default: the "
+                        "--config file's env_id)")
     p.add_argument("--frames", type=int, required=True)
     p.add_argument("--data-dir", required=True)
+    p.add_argument("--config", type=Path, metavar="FILE",
+                   help="a run's config: RunConfig's fields as JSON (.json) or YAML; the flags "
+                        "below override its values")
     p.add_argument("--resume", metavar="RUN", help="continue this run instead of a new one")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    add_config_flags(p)
+    if config_flags:
+        add_config_flags(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("runs", help="list the runs of a data directory")
