@@ -12,13 +12,20 @@ from detectors.findings import (
     TUNNELLING,
     Violation,
 )
-from detectors.guard import DetectorSuite, GuardConfig, PhysicsGuard
+from detectors.guard import (
+    DetectorSuite,
+    GuardConfig,
+    GuardRecord,
+    PhysicsGuard,
+    RecordChecker,
+)
 from detectors.model_facts import ModelFacts
 from detectors.profile import Profile, shipped_profile, shipped_profiles
 from detectors.snapshot import Snapshot, SnapshotReader
 
 __all__ = [
     "DETECTOR_ORDER", "ENERGY", "INSTABILITY", "PENETRATION", "TUNNELLING",
-    "DetectorSuite", "GuardConfig", "ModelFacts", "PhysicsGuard", "Profile", "Snapshot",
-    "SnapshotReader", "Violation", "shipped_profile", "shipped_profiles",
+    "DetectorSuite", "GuardConfig", "GuardRecord", "ModelFacts", "PhysicsGuard", "Profile",
+    "RecordChecker", "Snapshot", "SnapshotReader", "Violation", "shipped_profile",
+    "shipped_profiles",
 ]

@@ -6,7 +6,7 @@ import math
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, SupportsFloat
+from typing import Any, NamedTuple, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -51,6 +51,10 @@ class GuardConfig:
     min_severity: float = 1.0
     # The hot path in C (detectors/native) where it builds; False: the numpy reference only.
     native: bool = True
+    # False: deferred detection. The guard meters and reads each step but runs no detector;
+    # `info["guard_record"]` carries what the detectors need, for a `RecordChecker` elsewhere
+    # (another process) to check later, and there is no `info["violations"]`.
+    inline: bool = True
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -267,6 +271,39 @@ class DetectorSuite:
         return found
 
 
+class GuardRecord(NamedTuple):
+    """What the detectors need of one step (or of a reset: `action` None), made by a guard
+    with `inline=False`; picklable, so that it can be checked in another process."""
+
+    snapshot: Snapshot
+    action: Any
+    observation: Any
+    reward: float | None
+
+
+class RecordChecker:
+    """Runs a suite's detectors on the GuardRecords of one env, in the order they were made:
+    the same findings the guard would have reported inline (the suite is built from the same
+    model and config: `PhysicsGuard(env, config).checker()` on an identical env)."""
+
+    def __init__(self, suite: DetectorSuite) -> None:
+        self.suite = suite
+        self._prev: Snapshot | None = None
+        self.counts: Counter[str] = Counter()
+
+    def check(self, record: GuardRecord) -> list[Violation]:
+        cur = record.snapshot
+        if record.action is None:  # a reset: the next step is compared with it
+            self._prev = cur
+            return []
+        found = self.suite.run(self._prev, cur, record.action, record.observation,
+                               record.reward)
+        if found:
+            self.counts.update(v.detector for v in found)
+        self._prev = cur
+        return found
+
+
 class PhysicsGuard(gym.Wrapper):
     """Adds `info["violations"]` (a list of Violation, empty when clean) to every step.
 
@@ -303,17 +340,29 @@ class PhysicsGuard(gym.Wrapper):
     def profile(self) -> Profile:
         return self.suite.profile
 
+    def checker(self) -> RecordChecker:
+        """A checker for this guard's records (deferred detection)."""
+        return RecordChecker(self.suite)
+
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self.snapshot = self._reader.read(self.frame, after_reset=True)
-        info["violations"] = []
+        if self.guard_config.inline:
+            info["violations"] = []
+        else:
+            info["guard_record"] = GuardRecord(self.snapshot, None, obs, None)
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self.meter.begin()
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.meter.finish()
+        if not self.guard_config.inline:
+            self.snapshot = self._reader.read(self.frame)
+            self.frame += 1
+            info["guard_record"] = GuardRecord(self.snapshot, action, obs, float(reward))
+            return obs, reward, terminated, truncated, info
         cur, failed = self._reader.read_tested(self.frame)
         found = self.suite.run_tested(self.snapshot, cur, failed, action, obs, reward)
         if found:
