@@ -1,10 +1,13 @@
-"""Load test of the REST API: `python bench/api_load.py [--pollers 20] [--phase-s 12] [--json F]`.
+"""Load test of the REST API: `python bench/api_load.py [--pollers 20] [--busy 2] [--json F]`.
 
 One daemon (real uvicorn on 127.0.0.1) trains one run. Phases alternate, no load / load, so
 that drift of a shared machine hits both alike: under load, N pollers each GET
 /api/v1/runs/{id} and /api/v1/runs/{id}/metrics?since=... (incremental, with If-None-Match
 like a browser) every --interval-s. Reported: p50/p99 latency, errors, and the run's frames per
 second with and without load (the worker's own per-interval measure, from the metrics series).
+`--busy N` starts N busy-loop processes for the whole measurement: a machine loaded by other
+work. Targets: p99 <= 20 ms (quiet) or <= 50 ms (--busy), no errors, and when quiet an fps drop
+of at most 15 % under the pollers.
 """
 
 from __future__ import annotations
@@ -139,6 +142,11 @@ class FpsSampler(threading.Thread):
         return statistics.fmean(inside)
 
 
+def start_busy(n: int) -> list[subprocess.Popen[bytes]]:
+    """n processes that spin on a core each until killed."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
 def cpu_seconds(pid: int) -> float:
     """User + system CPU time of a process and its children that were waited for (Linux)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -156,6 +164,8 @@ def main() -> int:
     ap.add_argument("--phase-s", type=float, default=8.0)
     ap.add_argument("--rounds", type=int, default=4, help="no-load/load pairs")
     ap.add_argument("--port", type=int, default=8765)
+    ap.add_argument("--busy", type=int, default=0,
+                    help="busy-loop processes running through the measurement (default 0)")
     ap.add_argument("--json", help="also write the JSON result here")
     args = ap.parse_args()
     base = f"http://127.0.0.1:{args.port}"
@@ -174,8 +184,8 @@ def main() -> int:
             ("p99 latency ms", result["p99_ms"]), ("fps without load", result["fps_no_load"]),
             ("fps with load", result["fps_load"]), ("fps drop %", result["fps_drop_pct"]),
             ("server CPU share", result["server_cpu_share"]),
-            ("pollers CPU share", result["pollers_cpu_share"]),
-            ("load average 1m", result["load_average_1m"])]
+            ("pollers CPU share", result["pollers_cpu_share"]), ("busy processes", args.busy),
+            ("load average", result["load_average"])]
     for k, v in rows:
         print(f"{k:<18} {v}")
     return 0 if result["pass"] else 1
@@ -185,6 +195,18 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
     run_id = httpx.post(f"{base}/api/v1/runs", json=RUN, timeout=60).json()["id"]
     while frame_now(base, run_id) < RUN["learning_starts"] + 1_000:  # past warm-up: learning
         time.sleep(0.5)
+    load_before = os.getloadavg()
+    busy = start_busy(args.busy)
+    try:
+        return measure_phases(base, args, server_pid, run_id, load_before)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+
+
+def measure_phases(base: str, args: argparse.Namespace, server_pid: int, run_id: str,
+                   load_before: tuple[float, float, float]) -> dict[str, Any]:
     lat: list[float] = []
     errors: list[str] = []
     sampler = FpsSampler(base, run_id)
@@ -192,7 +214,6 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
     quiet: list[tuple[float, float]] = []
     loaded: list[tuple[float, float]] = []
     cpu = {"server": 0.0, "pollers": 0.0, "wall": 0.0}  # during the loaded phases
-    load_avg = [os.getloadavg()[0]]
     for _ in range(args.rounds):
         for phase in (quiet, loaded):
             t0 = time.time()
@@ -217,6 +238,7 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
     lat.sort()
     p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1000
     drop = (1 - fps_l / fps_q) * 100
+    p99_target = 50 if args.busy else 20
     return {
         "pollers": args.pollers, "interval_s": args.interval_s, "phase_s": args.phase_s,
         "rounds": args.rounds, "requests": len(lat), "errors": len(errors),
@@ -226,9 +248,13 @@ def measure(base: str, args: argparse.Namespace, server_pid: int) -> dict[str, A
         "fps_by_round": [[round(q, 1), round(x, 1)] for q, x in zip(per_q, per_l, strict=True)],
         "server_cpu_share": round(cpu["server"] / cpu["wall"], 3),
         "pollers_cpu_share": round(cpu["pollers"] / cpu["wall"], 3),
-        "load_average_1m": [round(x, 2) for x in (*load_avg, os.getloadavg()[0])],
-        "pass": p99 <= 50 and not errors and drop <= 15,
-        "criteria": "p99 <= 50 ms, no errors, fps drop <= 15%"}
+        "busy": args.busy,
+        # 1, 5 and 15 min, before the busy processes started and after the last phase
+        "load_average": {"before": [round(x, 2) for x in load_before],
+                         "after": [round(x, 2) for x in os.getloadavg()]},
+        "pass": p99 <= p99_target and not errors and (args.busy or drop <= 15),
+        "criteria": f"p99 <= {p99_target} ms, no errors"
+                    + ("" if args.busy else ", fps drop <= 15%")}
 
 
 if __name__ == "__main__":
