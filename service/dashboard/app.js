@@ -34,14 +34,23 @@ function esc(v) {
   return String(v).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;",
     '"': "&quot;", "'": "&#39;" }[c]));
 }
-const num = (v, d) => (v == null ? "–" : Number(v).toFixed(d == null ? 1 : d));
+const fmt = Charts.fmt;
+const int = (v) => (v == null ? "–" : Number(v).toLocaleString("en-US"));
+const PAGE = 5000;  // records per request; a poll pages until it has caught up
+const LINES = {  // chart element: sample field, legend label, colour, height (px)
+  "chart-return": ["episode_return", "return", "#2a6ef5", 170],
+  "chart-loss": ["loss", "loss", "#e8590c", 130],
+  "chart-fps": ["fps", "fps", "#2b8a3e", 110],
+};
+// no red among them: red is the restores' lane
+const DETECTOR_COLORS = ["#e67700", "#7048e8", "#1971c2", "#0c8599", "#d6336c", "#5c940d"];
 
 function renderList() {
   $("runs").tBodies[0].innerHTML = state.runs.map((r) =>
     `<tr data-id="${esc(r.id)}" class="${r.id === state.selected ? "selected" : ""}">` +
-    `<td>${esc(r.id)}</td><td>${esc(r.env_id)}</td>` +
+    `<td><div class="rid">${esc(r.id)}</div><div class="env">${esc(r.env_id)}</div></td>` +
     `<td><span class="state ${esc(r.state)}">${esc(r.state)}</span></td>` +
-    `<td>${r.frame}</td><td>${num(r.mean_return)}</td></tr>`).join("");
+    `<td>${int(r.frame)}</td><td>${fmt(r.mean_return)}</td></tr>`).join("");
 }
 
 function select(id) {
@@ -49,6 +58,7 @@ function select(id) {
   Object.assign(state, { selected: id, run: null, points: [], since: -1, violations: [],
     sinceId: 0, checkpoints: [], restores: [], restoreCount: -1, checkpointKey: "",
     picked: null });
+  Charts.setRange(null);
   $("evidence").textContent = "click a violation for its evidence";
   renderList();
   pollRun().catch((e) => { $("conn").textContent = "error: " + e.message; });
@@ -64,14 +74,14 @@ function renderRun() {
   $("run-error").textContent = r.error || "";
   const w = r.replay_window;
   const stats = [
-    ["env", r.env_id], ["frame", r.frame], ["episodes", r.episodes ?? "–"],
-    ["updates", r.updates ?? "–"], ["last return", num(r.last_return)],
-    ["mean return", num(r.mean_return)], ["loss", num(r.loss, 4)], ["epsilon", num(r.epsilon, 3)],
-    ["fps", num(r.fps, 0)], ["restores", r.restores],
-    ["violations", Object.entries(r.violations).map(([k, v]) => `${k} ${v}`).join(", ") || "0"],
-    ["replay window", w ? `${w.oldest_frame}–${w.newest_frame} (${w.size}/${w.capacity})` : "–"],
-    ["oldest restorable", r.oldest_restorable_frame ?? "–"],
-    ["checkpoints", `${r.checkpoints.count} (newest ${r.checkpoints.newest_frame ?? "–"})`],
+    ["env", r.env_id], ["frame", int(r.frame)], ["episodes", int(r.episodes)],
+    ["updates", int(r.updates)], ["last return", fmt(r.last_return)],
+    ["mean return", fmt(r.mean_return)], ["loss", fmt(r.loss, 4)],
+    ["epsilon", fmt(r.epsilon)], ["fps", fmt(r.fps)], ["restores", int(r.restores)],
+    ["violations", Object.entries(r.violations).map(([k, v]) => `${k} ${int(v)}`).join(", ") || "0"],
+    ["replay window", w ? `${int(w.oldest_frame)}–${int(w.newest_frame)} (${int(w.size)}/${int(w.capacity)})` : "–"],
+    ["oldest restorable", int(r.oldest_restorable_frame)],
+    ["checkpoints", `${int(r.checkpoints.count)} (newest ${int(r.checkpoints.newest_frame)})`],
     ["storage", (r.storage_bytes / 1e6).toFixed(2) + " MB"],
     ["digest", r.digest ? `${r.digest.slice(0, 12)}… @${r.digest_frame}` : "–"],
   ];
@@ -82,37 +92,68 @@ function renderRun() {
   draw();
 }
 
-function axisRange() {
+function newestFrame() {
   // the live frame lags the store by up to one status interval: cover both
   const last = state.points.length ? state.points[state.points.length - 1].frame : 0;
   const run = state.run || { frame: 0, checkpoints: {} };
-  return [0, Math.max(1, run.frame, last, run.checkpoints.newest_frame || 0)];
+  return Math.max(1, run.frame, last, run.checkpoints.newest_frame || 0);
 }
 
 function draw() {
   if (!state.run) return;
-  const [x0, x1] = axisRange();
-  const opts = { restores: state.restores, picked: state.picked };
-  Charts.line($("chart-return"), state.points, "episode_return", x0, x1,
-    Object.assign({ color: "#2a6ef5" }, opts));
-  Charts.line($("chart-loss"), state.points, "loss", x0, x1, Object.assign({ color: "#ff7f0e" }, opts));
-  Charts.line($("chart-fps"), state.points, "fps", x0, x1, Object.assign({ color: "#2ca02c" }, opts));
-  const detectors = (state.info && state.info.detectors) || [];
-  Charts.timeline($("chart-violations"), state.violations, detectors, state.restores, x0, x1,
-    state.picked);
-  Charts.storage($("chart-storage"), state.run, state.checkpoints, x0, x1);
-  $("chart-return").dataset.points = String(
-    state.points.filter((p) => p.episode_return != null).length);
+  if (!Charts.charts().length) {  // only once the panel is shown: uPlot sizes to its box
+    for (const [id, [, label, color, height]] of Object.entries(LINES)) {
+      Charts.line($(id), label, color, height);
+    }
+    Charts.laneChart($("chart-lanes"), $("lane-hover"));
+  }
+  const series = {};
+  for (const [id, [key]] of Object.entries(LINES)) {
+    const pts = state.points.filter((p) => p[key] != null && Number.isFinite(p[key]));
+    series[id] = [pts.map((p) => p.frame), pts.map((p) => p[key])];
+  }
+  const known = (state.info && state.info.detectors) || [];
+  const names = known.concat([...new Set(state.violations.map((v) => v.detector))]
+    .filter((n) => !known.includes(n)));
+  const lanes = names.map((name, i) => ({ name, color: DETECTOR_COLORS[i % DETECTOR_COLORS.length],
+    frames: state.violations.filter((v) => v.detector === name).map((v) => v.frame) }));
+  const w = state.run.replay_window;
+  lanes.push({ name: "restores", color: "#c92a2a", frames: state.restores.map((r) => r.target_frame) },
+    { name: "checkpoints", color: "#343a40", frames: state.checkpoints.map((c) => c.frame) },
+    { name: "replay window", color: "#748ffc",
+      band: w ? [w.oldest_frame, w.newest_frame] : null });
+  Charts.update(series, lanes, newestFrame(), state.picked);
+  $("chart-return").dataset.points = String(series["chart-return"][0].length);
+  $("chart-lanes").dataset.restores = String(state.restores.length);
+  $("chart-lanes").dataset.violations = String(state.violations.length);
+}
+
+// What a restore did: the paper mode's case, or the exact mode's source. A rollback at a
+// violation restores to the live state (the violating step was never stored): no checkpoint.
+function restoreKind(r) {
+  if (r.mode === "paper") return `paper, case ${r.case ?? "?"}, weights ${r.weights_source}`;
+  if (r.checkpoint_frame != null) return `exact, checkpoint ${int(r.checkpoint_frame)}`;
+  return `exact, ${r.weights_source} state`;
 }
 
 function renderTables() {
   $("violations").tBodies[0].innerHTML = state.violations.slice(-200).reverse().map((v) =>
-    `<tr data-vid="${v.id}"><td>${v.id}</td><td>${v.frame}</td><td>${esc(v.detector)}</td>` +
-    `<td>${v.severity == null ? "∞" : num(v.severity, 2)}</td><td>${esc(v.action)}</td></tr>`).join("");
-  $("restores").tBodies[0].innerHTML = state.restores.slice().reverse().map((r) =>
-    `<tr data-rid="${r.id}"><td>${r.id}</td><td>${esc(r.reason)}</td><td>${r.target_frame}</td>` +
-    `<td>${r.checkpoint_frame ?? "case " + r.case}</td><td>${r.frames_discarded}</td>` +
-    `<td>${(r.seconds * 1000).toFixed(1)}</td></tr>`).join("");
+    `<tr data-vid="${v.id}"><td>${v.id}</td><td>${int(v.frame)}</td><td>${esc(v.detector)}</td>` +
+    `<td>${v.severity == null ? "∞" : fmt(v.severity)}</td><td>${esc(v.action)}</td></tr>`).join("");
+  const byId = new Map(state.violations.map((v) => [v.id, v]));
+  const reason = (r) => {
+    if (r.violation_id == null) return esc(r.reason);
+    const v = byId.get(r.violation_id);
+    return `${v ? esc(v.detector) : esc(r.reason)} #${r.violation_id}`;
+  };
+  const shown = state.restores.slice(-200).reverse();
+  $("restores").tBodies[0].innerHTML = shown.map((r) =>
+    `<tr data-rid="${r.id}"><td>${r.id}</td><td>${reason(r)}</td>` +
+    `<td class="kind">${esc(restoreKind(r))}</td><td>${int(r.target_frame)}</td>` +
+    `<td>${int(r.frame_after)}</td><td>${int(r.frames_discarded)}</td>` +
+    `<td>${fmt(r.seconds * 1000)}</td></tr>`).join("");
+  $("restores-note").textContent = state.restores.length > shown.length
+    ? `newest ${shown.length} of ${int(state.restores.length)}` : "";
 }
 
 let inflight = null;
@@ -135,14 +176,20 @@ async function pollRunOnce() {
     if (id !== state.selected) return;
     Object.assign(state, { restoreCount: run.restores, restores, points: [], since: -1 });
   }
-  const m = await api(`/runs/${enc}/metrics?since=${state.since}&limit=5000`);
-  if (id !== state.selected) return;
-  state.points = state.points.concat(m.points);
-  state.since = m.next_since;
-  const v = await api(`/runs/${enc}/violations?since_id=${state.sinceId}`);
-  if (id !== state.selected) return;
-  state.violations = state.violations.concat(v.violations);
-  state.sinceId = v.next_since_id;
+  for (let more = true; more;) {
+    const m = await api(`/runs/${enc}/metrics?since=${state.since}&limit=${PAGE}`);
+    if (id !== state.selected) return;
+    state.points = state.points.concat(m.points);
+    state.since = m.next_since;
+    more = m.points.length === PAGE;
+  }
+  for (let more = true; more;) {
+    const v = await api(`/runs/${enc}/violations?since_id=${state.sinceId}&limit=${PAGE}`);
+    if (id !== state.selected) return;
+    state.violations = state.violations.concat(v.violations);
+    state.sinceId = v.next_since_id;
+    more = v.violations.length === PAGE;
+  }
   const key = `${run.checkpoints.count}:${run.checkpoints.newest_frame}`;
   if (key !== state.checkpointKey) {
     const cps = (await api(`/runs/${enc}/checkpoints`)).checkpoints;
@@ -183,14 +230,6 @@ async function act(path, body) {
   }
 }
 
-function pick(ev) {
-  if (!state.run) return;
-  const [x0, x1] = axisRange();
-  state.picked = Charts.frameAt(ev.currentTarget, ev.clientX, x0, x1);
-  $("restore-frame").value = String(state.picked);
-  draw();
-}
-
 async function init() {
   try {
     state.info = await fetch(API + "/info").then((r) => r.json());
@@ -214,9 +253,11 @@ async function init() {
     const v = tr && state.violations.find((x) => String(x.id) === tr.dataset.vid);
     if (v) $("evidence").textContent = JSON.stringify(v, null, 2);
   });
-  for (const id of ["chart-return", "chart-loss", "chart-fps", "chart-violations", "chart-storage"]) {
-    $(id).addEventListener("click", pick);
-  }
+  Charts.onPick((frame) => {
+    state.picked = frame;
+    $("restore-frame").value = String(frame);
+    draw();
+  });
   $("btn-pause").addEventListener("click", () => act("pause"));
   $("btn-resume").addEventListener("click", () => act("resume"));
   $("btn-stop").addEventListener("click", () => act("stop"));
