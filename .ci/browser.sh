@@ -13,6 +13,7 @@ fi
 # Only the Python packages: the browser is Debian's, `playwright install` is never run.
 python -m pip install --quiet playwright schemathesis
 
+# tests/e2e/test_dashboard.py leaves its screenshot at artifacts/dashboard.png (kept by CI)
 python -m pytest -q -m slow tests/e2e
 
 PORT="${SIMGUARD_CI_PORT:-8818}"
