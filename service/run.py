@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -21,13 +22,20 @@ from service.config import RunConfig
 from service.envs import make_env, physics_state, resolve_guard, set_physics_state
 from service.errors import InvalidValue
 from service.learner import ActionCodec, Learner
+from service.learning_state import LearningState
 from service.records import Transition
 from service.replay import ReplayMemory
-from service.restore.apply import RestoreReport, apply_plan, quarantine_blob
-from service.restore.inputs import stored_state
+from service.restore.apply import (
+    RestoreReport,
+    commit_restore,
+    discarded,
+    quarantine_blob,
+    restore_seed,
+)
+from service.restore.inputs import read_inputs, stored_state
 from service.restore.plan import plan_restore
 from service.resume import resume
-from service.state import Counters, Generators, digest
+from service.state import Counters, Generators
 from service.storage import Commit, Storage
 from service.storage.retention import enforce_retention
 from service.torch_threads import DEFAULT_TORCH_THREADS, set_torch_threads
@@ -46,18 +54,13 @@ class Run:
         self.env, self.guard = make_env(config)
         obs_space = self.env.observation_space
         self.codec = ActionCodec.for_space(self.env.action_space, config.action_bins)
-        self.gens = Generators(config.seed)
-        self.learner = Learner(config, int(np.prod(obs_space.shape)), self.codec,
-                               self.gens.torch)
-        self.replay = ReplayMemory(config.replay_capacity, tuple(obs_space.shape),
-                                   self.codec.dims, config.block_size)
-        self.counters = Counters()
-        self.episode = checkpoint.EpisodeState()
+        # everything a checkpoint holds and a restore brings back: one owner
+        self.state = LearningState(config, tuple(obs_space.shape), self.codec)
         self.obs: np.ndarray | None = None
-        self.pending_reseed: int | None = None
         self.last_return: float | None = None
         self.last_loss: float | None = None
         self.session_violations = 0
+        self.session_by_detector: Counter[str] = Counter()  # this session's, by detector
         self.session_restores = 0
         self.closed = False
         self._metrics: list[tuple[int, int, float, int, float]] = []
@@ -72,7 +75,33 @@ class Run:
 
     @property
     def frame(self) -> int:
-        return self.counters.frame
+        return self.state.frame
+
+    @property
+    def learner(self) -> Learner:
+        return self.state.learner
+
+    @property
+    def replay(self) -> ReplayMemory:
+        return self.state.replay
+
+    @property
+    def gens(self) -> Generators:
+        return self.state.gens
+
+    @property
+    def counters(self) -> Counters:
+        """A copy of the learning state's counters."""
+        return self.state.counters
+
+    @property
+    def episode(self) -> checkpoint.EpisodeState:
+        """A copy of the current episode's bookkeeping."""
+        return self.state.episode
+
+    @property
+    def pending_reseed(self) -> int | None:
+        return self.state.pending_reseed
 
     @classmethod
     def create(cls, config: RunConfig, data_dir: str | Path,
@@ -101,7 +130,7 @@ class Run:
         storage, config_json, pending = Storage.open(Path(data_dir), run_id)
         try:
             run = cls(RunConfig.model_validate_json(config_json), storage, torch_threads)
-            resume(run, at_frame, pending)
+            resume(run.state, storage, at_frame, pending)
         except BaseException:
             storage.close()
             raise
@@ -134,46 +163,42 @@ class Run:
             self._collect_one()
 
     def _begin_episode(self) -> None:
-        if self.pending_reseed is not None:
-            self.gens.reseed_acting(self.pending_reseed)
-            self.pending_reseed = None
+        seed = self.state.begin_episode()
         if self.guard is not None:
-            self.guard.frame = self.counters.frame
-        obs, _ = self.env.reset(seed=int(self.gens.env.integers(2**31)))
+            self.guard.frame = self.state.frame
+        obs, _ = self.env.reset(seed=seed)
         self.obs = np.asarray(obs, np.float32)
-        self.counters.episode += 1
-        self.episode = checkpoint.EpisodeState(needs_reset=False)
 
     def _collect_one(self) -> None:
-        if self.episode.needs_reset or self.obs is None:
+        st = self.state
+        if st.needs_reset or self.obs is None:
             self._begin_episode()
-        c, ep = self.counters, self.episode
-        eps = self.learner.epsilon(c.epsilon_step)
+        frame = st.frame
+        eps = self.learner.epsilon(st.epsilon_step)
         action = self.learner.act(self.obs, eps, self.gens.explore)
         if self.guard is not None:
-            self.guard.frame = c.frame  # violations then carry the run's frame
+            self.guard.frame = frame  # violations then carry the run's frame
         next_obs, reward, terminated, truncated, info = self.env.step(self.codec.to_env(action))
         t = Transition(self.obs, action, float(reward), np.asarray(next_obs, np.float32),
-                       bool(terminated), bool(truncated), c.frame, c.episode,
+                       bool(terminated), bool(truncated), frame, st.episode_id,
                        tuple(info.get("violations", ())))
-        c.epsilon_step += 1
+        st.count_action()
         finite = t.is_finite()
         if not finite and not t.violations:
             t = replace(t, violations=(
-                Violation("non_finite", c.frame, float("inf"), "obs or reward is not finite"),))
+                Violation("non_finite", frame, float("inf"), "obs or reward is not finite"),))
         if t.violations:
             self.session_violations += len(t.violations)
+            self.session_by_detector.update(v.detector for v in t.violations)
             if self._on_violation(t, finite):
                 return
-        elif ep.quarantining:
+        elif st.quarantining:
             self._quarantine.append((t.frame, t.episode, "episode quarantined",
                                      quarantine_blob(t)))
         else:
             self._store(t, finite)
-        if finite:  # a NaN reward would poison the episode's return and its metric row
-            ep.episode_return += t.reward
-        ep.length += 1
-        c.frame += 1
+        # a NaN reward would poison the episode's return and its metric row
+        st.count_frame(t.reward if finite else None)
         self.obs = t.next_obs
         if t.terminated or t.truncated or not finite:
             self._end_episode(eps)
@@ -181,7 +206,7 @@ class Run:
 
     def _train_and_commit(self) -> None:
         self._train()
-        if self.counters.frame % self.config.block_size == 0:
+        if self.state.frame % self.config.block_size == 0:
             self._checkpoint("block")
 
     def _on_violation(self, t: Transition, finite: bool) -> bool:
@@ -196,11 +221,12 @@ class Run:
             self.restore(t.frame, reason="violation", pending=(t,))
             if dead_end is not None and self.frame == t.frame:  # restored to just before it
                 self._store(dead_end, finite=True)
-                self.counters.frame += 1
+                self.state.count_dead_end()
                 self._train_and_commit()
             return True
         if policy == "quarantine" or not finite:
-            self.episode.quarantining = policy == "quarantine"
+            if policy == "quarantine":
+                self.state.quarantine_episode()
             names = ",".join(v.detector for v in t.violations)
             self._quarantine.append((t.frame, t.episode, names, quarantine_blob(t)))
             if dead_end is not None:
@@ -219,14 +245,13 @@ class Run:
             self.storage.put_block((seq + 1) // b, self.replay.export(seq + 1 - b, seq + 1))
 
     def _end_episode(self, eps: float) -> None:
-        ep = self.episode
-        self.last_return = ep.episode_return
-        self._metrics.append((self.counters.frame, self.counters.episode, ep.episode_return,
-                              ep.length, eps))
-        ep.needs_reset = True
+        episode_return, length = self.state.end_episode()
+        self.last_return = episode_return
+        self._metrics.append((self.state.frame, self.state.episode_id, episode_return, length,
+                              eps))
 
     def _train(self) -> None:
-        cfg, frame = self.config, self.counters.frame
+        cfg, frame = self.config, self.state.frame
         if frame < cfg.learning_starts or self.replay.size < cfg.batch_size:
             return
         if frame % cfg.train_every == 0:
@@ -245,13 +270,10 @@ class Run:
 
     def put_checkpoint(self, reason: str) -> None:
         """Write the checkpoint file of the state now; its row is committed by the caller."""
-        obs = None if self.episode.needs_reset else self.obs
-        tensors, meta = checkpoint.capture(self.learner, self.counters, self.gens, self.replay,
-                                           self.episode, physics_state(self.env), obs)
-        self.storage.put_checkpoint(
-            self.frame, self.replay.added, self.replay.size,
-            digest(self.learner, self.counters, self.gens, self.replay, cached=True), tensors,
-            meta, reason)
+        obs = None if self.state.needs_reset else self.obs
+        tensors, meta = self.state.capture(physics_state(self.env), obs)
+        self.storage.put_checkpoint(self.frame, self.replay.added, self.replay.size,
+                                    self.state.digest(cached=True), tensors, meta, reason)
 
     def take_buffers(self, before_frame: int) -> Commit:
         """Buffered records for a restore's commit; metrics of discarded frames are dropped."""
@@ -261,9 +283,9 @@ class Run:
         return out
 
     def continue_episode(self, loaded: checkpoint.Loaded) -> None:
-        """restore_new_episode=False: put the env back into the checkpoint's physics state."""
-        if loaded.obs is None or loaded.episode.needs_reset:
-            self.episode.needs_reset = True
+        """restore_new_episode=False: put the env back into the checkpoint's physics state
+        (the learning state already holds the checkpoint's episode, or a fresh one)."""
+        if self.state.needs_reset or loaded.obs is None:
             return
         set_physics_state(self.env, loaded.physics, loaded.episode.length)
         self.obs = loaded.obs
@@ -271,7 +293,7 @@ class Run:
     # --- inspection and restore -------------------------------------------------------------
 
     def digest(self) -> str:
-        return digest(self.learner, self.counters, self.gens, self.replay)
+        return self.state.digest()
 
     def checkpoints(self) -> list[Any]:
         return [self.storage.checkpoints[f] for f in sorted(self.storage.checkpoints)]
@@ -286,13 +308,27 @@ class Run:
                 pending: tuple[Transition, ...] = ()) -> RestoreReport:
         """Bring the learning state back to before `frame` (see the restore specification)."""
         t0 = time.perf_counter()
-        plan = plan_restore(stored_state(self, frame), frame, mode or self.config.restore_mode)
-        report = apply_plan(self, plan, reason, pending, t0)
+        cfg, storage, state = self.config, self.storage, self.state
+        plan = plan_restore(stored_state(storage, state.replay, state.frame, cfg.block_size,
+                                         frame), frame, mode or cfg.restore_mode)
+        inputs = read_inputs(storage, plan)  # a corrupt file stops it here, nothing changed
+        quarantine = discarded(state.replay, storage, plan, inputs, pending)
+        frame_before = self.frame
+        buffers = self.take_buffers(plan.frame_after)
+        reseed = restore_seed(cfg.seed, storage.restore_count(), plan.frame_after)
+        loaded = state.apply_restore(plan, inputs.blocks, inputs.checkpoint, inputs.weights,
+                                     reseed, cfg.restore_new_episode)
+        if loaded is not None and not cfg.restore_new_episode:
+            self.continue_episode(loaded)
+        if plan.mode == "paper":  # the restored state is new: make it durable as a checkpoint
+            self.put_checkpoint("restore")
+        report = commit_restore(storage, plan, buffers, quarantine, reason, pending,
+                                frame_before, self.frame, state.pending_reseed, reseed, t0)
         self.session_restores += 1
         return report
 
     def progress(self) -> Progress:
-        r, c = self.replay, self.counters
+        r, c = self.replay, self.state.counters
         return Progress(self.frame, max(c.episode + 1, 0), self.learner.updates,
                         self.last_return, self.last_loss, self.learner.epsilon(c.epsilon_step),
                         r.frame_window(), r.size, r.capacity, self.episode_ended)
@@ -300,7 +336,7 @@ class Run:
     @property
     def episode_ended(self) -> bool:
         """The newest step ended its episode (or none has begun): the next step resets."""
-        return self.episode.needs_reset
+        return self.state.needs_reset
 
     def violations(self) -> list[StoredViolation]:
         return read_violations(self.storage.conn, self.id)

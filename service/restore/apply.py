@@ -1,41 +1,49 @@
-"""Applying a restore plan: read everything the plan needs first (a corrupt file then stops the
-restore before anything changed), then change the live state, then commit one transaction."""
+"""Applying a restore plan, in three steps that the run orchestrates (service/run.py):
+
+1. read (service/restore/inputs.py: every file the plan needs, so that a corrupt one stops
+   the restore before anything changed) and collect what the restore throws away
+   (`discarded`: the flagged transitions among them, kept apart for inspection);
+2. change the learning state (LearningState.apply_restore);
+3. one transaction: rows dropped, records added (`commit_restore`).
+
+Nothing here knows the run: it reads the storage and the replay memory it is given.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from service import checkpoint
 from service.records import Transition
-from service.replay import Arrays
+from service.replay import Arrays, ReplayMemory
+from service.restore.inputs import RestoreInputs
 from service.restore.plan import RestorePlan
-from service.storage import codec
+from service.restore.report import RestoreReport
+from service.storage import Commit, Storage, codec
 
-if TYPE_CHECKING:
-    from service.run import Run
+QuarantineRow = tuple[int, int, str, bytes]
 
 
-@dataclass(frozen=True)
-class RestoreReport:
-    id: int
-    mode: str
-    reason: str
-    violation_id: int | None
-    target_frame: int
-    checkpoint_frame: int | None  # exact mode
-    case: int | None  # paper mode
-    frame_before: int
-    frame_after: int
-    frames_discarded: int
-    quarantined: int
-    weights_source: str
-    seconds: float  # until the commit began (the commit itself is one fsynced transaction)
-    reseed: int
+def restore_record(*, reason: str, mode: str, target_frame: int | None,
+                   checkpoint_frame: int | None, paper_case: int | None, frame_before: int,
+                   frame_after: int, frames_discarded: int, quarantined: int,
+                   weights_source: str, seconds: float, reseed: int) -> dict[str, object]:
+    """The restores row: one shape for every restore (a rollback, a person's, a reopen at an
+    earlier frame)."""
+    return {"reason": reason, "violation_id": None, "mode": mode, "target_frame": target_frame,
+            "checkpoint_frame": checkpoint_frame, "paper_case": paper_case,
+            "frame_before": frame_before, "frame_after": frame_after,
+            "frames_discarded": frames_discarded, "quarantined": quarantined,
+            "weights_source": weights_source, "seconds": seconds, "reseed": reseed}
+
+
+def restore_seed(run_seed: int, restores_before: int, frame_after: int) -> int:
+    """The exploration seed after a restore: new per restore, reproducible from the run."""
+    key = f"{run_seed}:{restores_before}:{frame_after}".encode()
+    return int.from_bytes(hashlib.sha256(key).digest()[:8], "little") >> 1
 
 
 def quarantine_blob(t: Transition) -> bytes:
@@ -47,7 +55,7 @@ def quarantine_blob(t: Transition) -> bytes:
     return codec.encode_block({k: np.ascontiguousarray(v) for k, v in one.items()})
 
 
-def _rows_of(arrays: Arrays, reason: str) -> list[tuple[int, int, str, bytes]]:
+def _rows_of(arrays: Arrays, reason: str) -> list[QuarantineRow]:
     out = []
     for i in np.flatnonzero(arrays["flagged"]):
         one = {k: np.ascontiguousarray(v[i : i + 1]) for k, v in arrays.items()}
@@ -56,75 +64,40 @@ def _rows_of(arrays: Arrays, reason: str) -> list[tuple[int, int, str, bytes]]:
     return out
 
 
-def _reseed(run: Run, plan: RestorePlan) -> int:
-    count = run.storage.conn.execute("SELECT COUNT(*) FROM restores WHERE run_id=?",
-                                     (run.id,)).fetchone()[0]
-    key = f"{run.config.seed}:{count}:{plan.frame_after}".encode()
-    return int.from_bytes(hashlib.sha256(key).digest()[:8], "little") >> 1
-
-
-def apply_plan(run: Run, plan: RestorePlan, reason: str, pending: tuple[Transition, ...],
-               t0: float) -> RestoreReport:
-    storage, replay, b = run.storage, run.replay, run.config.block_size
-    # 1. read: blocks, checkpoint or weight snapshot (raises before any change)
-    blocks = {j: storage.read_block(j) for j in plan.blocks}
-    loaded_files = storage.read_checkpoint(plan.checkpoint_frame) \
-        if plan.checkpoint_frame is not None else None
-    weights = storage.read_weights(plan.weights_index) \
-        if plan.weights_index is not None else None
-    # transitions thrown away that a detector flagged are kept apart for inspection
+def discarded(replay: ReplayMemory, storage: Storage, plan: RestorePlan,
+              inputs: RestoreInputs, pending: tuple[Transition, ...]) -> list[QuarantineRow]:
+    """Quarantine rows for what the plan throws away that a detector flagged: in the replay
+    memory, in evicted blocks, and the pending transitions that caused the restore."""
+    b = replay.block_size
     d_lo, d_hi = plan.discard
     held_lo = max(d_lo, replay.start)
-    quarantine = _rows_of(replay.export(held_lo, d_hi), "discarded by restore") \
+    rows = _rows_of(replay.export(held_lo, d_hi), "discarded by restore") \
         if held_lo < d_hi and replay.any_flagged(held_lo, d_hi) else []
     evicted_hi = min(d_hi, replay.start)  # discarded transitions only Storage still holds
     for j in range(d_lo // b + 1, (evicted_hi - 1) // b + 2) if d_lo < evicted_hi else ():
-        arr = blocks[j] if j in blocks else storage.read_block(j)
+        arr = inputs.blocks[j] if j in inputs.blocks else storage.read_block(j)
         lo = (j - 1) * b
         keep = slice(max(d_lo, lo) - lo, min(evicted_hi, lo + b) - lo)
-        quarantine += _rows_of({k: v[keep] for k, v in arr.items()}, "discarded by restore")
-    quarantine += [(t.frame, t.episode, ",".join(v.detector for v in t.violations),
-                    quarantine_blob(t)) for t in pending]
+        rows += _rows_of({k: v[keep] for k, v in arr.items()}, "discarded by restore")
+    rows += [(t.frame, t.episode, ",".join(v.detector for v in t.violations),
+              quarantine_blob(t)) for t in pending]
+    return rows
 
-    # 2. change the live state
-    frame_before = run.frame
-    buffers = run.take_buffers(plan.frame_after)
-    for j, arr in blocks.items():
-        lo = (j - 1) * b
-        s_lo, s_hi = max(lo, plan.from_blocks[0]), min(lo + b, plan.from_blocks[1])
-        if s_lo < s_hi:
-            replay.write(s_lo, {k: v[s_lo - lo : s_hi - lo] for k, v in arr.items()})
-    loaded = None
-    if loaded_files is not None:
-        loaded = checkpoint.load(*loaded_files, run.learner, run.gens)
-        t_lo, t_hi = plan.from_tail
-        if t_lo < t_hi:
-            off = t_lo - loaded.tail_lo
-            replay.write(t_lo, {k: v[off : off + t_hi - t_lo] for k, v in loaded.tail.items()})
-        run.counters, run.episode = loaded.counters, loaded.episode
-    if weights is not None:
-        run.learner.load_policy(weights)
-    replay.set_extent(plan.replay_lo, plan.replay_hi)
-    run.counters.frame = plan.frame_after
-    reseed = _reseed(run, plan)
-    if loaded is not None and not run.config.restore_new_episode:
-        run.continue_episode(loaded)
-        run.pending_reseed = None
-    else:
-        run.episode = checkpoint.EpisodeState(needs_reset=True)
-        run.pending_reseed = reseed
-    if plan.mode == "paper":  # the restored state is new: make it durable as a checkpoint
-        run.put_checkpoint("restore")
 
-    # 3. one transaction: rows dropped, records added
+def commit_restore(storage: Storage, plan: RestorePlan, buffers: Commit,
+                   quarantine: list[QuarantineRow], reason: str,
+                   pending: tuple[Transition, ...], frame_before: int, frame_now: int,
+                   pending_reseed: int | None, reseed: int, t0: float) -> RestoreReport:
+    """Step 3: the buffered records, the quarantine, the restore row and the plan's drops in
+    one transaction, at `frame_now` (where the restore left the run)."""
     seconds = time.perf_counter() - t0
-    record = {
-        "reason": reason, "violation_id": None, "mode": plan.mode,
-        "target_frame": plan.target_frame, "checkpoint_frame": plan.checkpoint_frame,
-        "paper_case": plan.case, "frame_before": frame_before, "frame_after": plan.frame_after,
-        "frames_discarded": plan.frames_discarded, "quarantined": len(quarantine),
-        "weights_source": plan.weights_source, "seconds": seconds, "reseed": reseed}
-    buffers.frame, buffers.pending_reseed = run.frame, run.pending_reseed
+    record = restore_record(
+        reason=reason, mode=plan.mode, target_frame=plan.target_frame,
+        checkpoint_frame=plan.checkpoint_frame, paper_case=plan.case,
+        frame_before=frame_before, frame_after=plan.frame_after,
+        frames_discarded=plan.frames_discarded, quarantined=len(quarantine),
+        weights_source=plan.weights_source, seconds=seconds, reseed=reseed)
+    buffers.frame, buffers.pending_reseed = frame_now, pending_reseed
     buffers.quarantine = [*buffers.quarantine, *quarantine]
     buffers.restore, buffers.drop = record, plan.drop
     if pending and pending[0].violations:  # the violation that caused this rollback

@@ -24,9 +24,15 @@ import torch
 
 from service.errors import Conflict, NotFound
 from service.storage import codec, files
-from service.storage.db import BlockRow, CheckpointRow, FileRow, WeightsRow, connect
+from service.storage.db import (
+    DB_NAME,
+    BlockRow,
+    CheckpointRow,
+    FileRow,
+    WeightsRow,
+    connect,
+)
 
-DB_NAME = "simguard.db"
 KINDS = ("blocks", "checkpoints", "weights")
 
 
@@ -199,6 +205,11 @@ class Storage:
         rows: Iterable[Any] = [*self.checkpoints.values(), *self.blocks.values(),
                                *self.weights.values()]
         return sum(r.file.bytes for r in rows)
+
+    def restore_count(self) -> int:
+        """Committed restores of this run (a restore's exploration seed depends on it)."""
+        return int(self.conn.execute("SELECT COUNT(*) FROM restores WHERE run_id=?",
+                                     (self.run_id,)).fetchone()[0])
 
     def oldest_restorable_frame(self) -> int:
         return min(self.checkpoints)
