@@ -6,6 +6,7 @@ import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 
+DB_NAME = "simguard.db"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     id TEXT PRIMARY KEY, env_id TEXT NOT NULL, created REAL NOT NULL, config TEXT NOT NULL,
