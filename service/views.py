@@ -9,8 +9,8 @@ from pathlib import Path
 
 from detectors import Violation
 from service.errors import NotFound
-from service.restore.apply import RestoreReport
-from service.storage.store import DB_NAME
+from service.restore.report import RestoreReport
+from service.storage.db import DB_NAME
 
 
 @dataclass(frozen=True)

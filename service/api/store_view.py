@@ -10,8 +10,8 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from service.restore.apply import RestoreReport
-from service.storage.store import DB_NAME
+from service.restore.report import RestoreReport
+from service.storage.db import DB_NAME
 from service.views import read_restores
 
 VIOLATION_COLS = ("id", "frame", "episode", "detector", "severity", "message", "evidence",

@@ -1,6 +1,20 @@
-"""Storage: SQLite (WAL) rows plus crash-safe safetensors files, one directory per run."""
+"""Storage: SQLite (WAL) rows plus crash-safe safetensors files, one directory per run.
+
+Storage, Commit and Drop are resolved on first use: the store imports torch, and readers of
+the SQLite file alone (the API's views, `simguard runs`) must not pay for it."""
+
+from __future__ import annotations
+
+from typing import Any
 
 from service.storage.db import BlockRow, CheckpointRow, WeightsRow
-from service.storage.store import Commit, Drop, Storage
 
 __all__ = ["BlockRow", "CheckpointRow", "Commit", "Drop", "Storage", "WeightsRow"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("Commit", "Drop", "Storage"):
+        from service.storage import store
+
+        return getattr(store, name)
+    raise AttributeError(f"module 'service.storage' has no attribute {name!r}")
