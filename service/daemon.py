@@ -50,14 +50,17 @@ class Daemon:
         from service.storage.delete import sweep_deleted
 
         for run_id in sweep_deleted(self.data_dir):
-            log.info("removed the files of run %s, whose delete was interrupted", run_id)
+            log.info("removed the files of run %s, whose delete was interrupted", run_id,
+                     extra={"run": run_id, "event": "delete"})
         for run_id in self.registry.tombstoned():
             try:
                 freed = delete_offline(self.data_dir, self.registry, run_id)
             except Conflict as exc:  # open in another process: it stays hidden, next start
-                log.warning("run %s, marked deleted by an older version, kept: %s", run_id, exc)
+                log.warning("marked deleted by an older version, kept: %s", exc,
+                            extra={"run": run_id, "event": "delete"})
                 continue
-            log.info("run %s, marked deleted by an older version: %d bytes freed", run_id, freed)
+            log.info("marked deleted by an older version: %d bytes freed", freed,
+                     extra={"run": run_id, "event": "delete"})
         for rec in self.registry.all():
             if rec.state in ("running", "pending"):
                 self.registry.set_state(rec.id, "pending" if self.settings.resume_on_start
@@ -72,6 +75,8 @@ class Daemon:
         self.stopping.set()
         with self.lock:
             handles = list(self.workers.items())
+        log.info("stopping: %d runs checkpoint", len(handles),
+                 extra={"event": "shutdown", "runs": len(handles)})
         for _, h in handles:
             self._send(h, {"op": "shutdown"})
         timeout = self.settings.stop_timeout_s
@@ -82,14 +87,16 @@ class Daemon:
             with self.lock:
                 stuck = list(self.workers.items())
             for run_id, h in stuck:
-                log.error("run %s did not stop within %.0f s: killed", run_id, timeout)
+                log.error("did not stop within %.0f s: killed", timeout,
+                          extra={"run": run_id, "event": "killed"})
                 h.process.kill()
             self._thread.join(5.0)
         else:
             for run_id, h in handles:
                 h.process.join(timeout)
                 if h.process.is_alive():
-                    log.error("run %s did not stop within %.0f s: killed", run_id, timeout)
+                    log.error("did not stop within %.0f s: killed", timeout,
+                              extra={"run": run_id, "event": "killed"})
                     h.process.kill()
                     h.process.join()
         self.registry.close()
@@ -106,6 +113,8 @@ class Daemon:
         run = Run.create(config, self.data_dir, torch_threads=self.settings.torch_threads)
         run.close()
         self.registry.add(run.id, total_frames, fp.total)
+        log.info("created (%s, %s frames)", config.env_id, total_frames or "unlimited",
+                 extra={"run": run.id, "event": "create"})
         return run.id
 
     def record(self, run_id: str) -> RunRecord:
@@ -157,14 +166,19 @@ class Daemon:
             if h is not None:
                 return self._send(h, {"op": "restore", "frame": frame, "mode": mode})
         with self._offline(run_id, "restore (it is about to start)"):
-            return restore_offline(self.data_dir, self.registry, run_id, frame, mode,
-                                   self.settings.torch_threads)
+            report = restore_offline(self.data_dir, self.registry, run_id, frame, mode,
+                                     self.settings.torch_threads)
+        log.info("restored to frame %d (%s, asked for %d, no worker): %d frames discarded",
+                 report["frame_after"], report["mode"], report["target_frame"],
+                 report["frames_discarded"],
+                 extra={"run": run_id, "event": "restore", "frame": report["frame_after"]})
+        return report
 
     def delete(self, run_id: str) -> None:
         """Forget a run that is not active and remove its rows and files from the store."""
         with self._offline(run_id, "delete (stop it first)"):
             freed = delete_offline(self.data_dir, self.registry, run_id)
-        log.info("run %s deleted, %d bytes freed", run_id, freed)
+        log.info("deleted, %d bytes freed", freed, extra={"run": run_id, "event": "delete"})
 
     @contextlib.contextmanager
     def _offline(self, run_id: str, what: str) -> Iterator[None]:
@@ -234,6 +248,8 @@ class Daemon:
         elif kind == "truncate":
             self.registry.truncate_samples(run_id, int(msg["frame"]))
         elif kind == "reply":
+            if "status" in msg:  # recorded before the caller hears the answer
+                self._on_message(run_id, h, {**msg, "type": "status"})
             fut = h.futures.pop(msg["id"], None)
             if fut is not None:
                 if msg["ok"]:
@@ -248,11 +264,14 @@ class Daemon:
             self.workers.pop(run_id, None)
         code = h.process.exitcode
         ex = h.exited
+        log.debug("worker pid %s exited with code %s", h.process.pid, code,
+                  extra={"run": run_id, "event": "exit"})
         if ex is not None and "frame" in ex:  # where the worker's last checkpoint left it
             self.registry.set_status(run_id, {**h.status, "frame": ex["frame"]})
         if ex is None or ex["state"] == "failed":
             err = ex["error"]["message"] if ex else exit_reason(code)
-            log.error("run %s failed: %s", run_id, err)
+            if ex is None:  # a worker that reported its failure has logged it
+                log.error("failed: %s", err, extra={"run": run_id, "event": "failure"})
             self.registry.set_state(run_id, "failed", err)
         elif ex["state"] in ("stopped", "finished"):
             self.registry.set_state(run_id, ex["state"])
@@ -283,16 +302,17 @@ class Daemon:
 
     def _spawn(self, rec: RunRecord) -> None:
         parent, child = self.ctx.Pipe(duplex=True)
-        opts = WorkerOptions(str(self.data_dir), rec.id, rec.total_frames,
-                             self.settings.torch_threads, self.settings.status_interval_s,
-                             os.getpid())
+        s = self.settings
+        opts = WorkerOptions(str(self.data_dir), rec.id, rec.total_frames, s.torch_threads,
+                             s.status_interval_s, os.getpid(), s.log_level, s.log_format,
+                             s.log_summary_interval_s)
         proc = self.ctx.Process(target=worker_main, args=(opts, child),
                                 name=f"simguard-run-{rec.id}")
         proc.start()
         child.close()
         self.workers[rec.id] = Handle(rec.id, proc, parent)  # live status: from its first report
         self.registry.set_state(rec.id, "running")
-        log.info("run %s: worker pid %s", rec.id, proc.pid)
+        log.info("worker pid %s", proc.pid, extra={"run": rec.id, "event": "spawn"})
 
 
 def default_config(env_id: str, frames: int | None = None) -> RunConfig:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -13,14 +14,20 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import ValidationError
+
+from service.errors import SimguardError
 
 FLAGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("--host", {}), ("--port", {"type": int}), ("--data-dir", {}),
     ("--max-concurrent-runs", {"type": int}), ("--memory-budget-bytes", {"type": int}),
     ("--default-run-env", {"help": "env of the run created in an empty data dir ('': none)"}),
     ("--default-run-frames", {"type": int}),
+    ("--log-level", {"choices": ["critical", "error", "warning", "info", "debug"]}),
+    ("--log-format", {"choices": ["text", "json"], "help": "text (default) or json lines"}),
     ("--insecure", {"action": "store_true", "help": "listen beyond loopback without a token"}),
 )
+log = logging.getLogger("simguard.serve")
 
 
 def openapi_yaml() -> str:
@@ -43,31 +50,56 @@ def cmd_openapi(args: argparse.Namespace) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from service.api.app import create_app
+    # SIGINT and SIGTERM take one path: uvicorn's handler runs the app's shutdown (every run
+    # checkpoints), then raises the signal again under the handler found at start; this one
+    # makes that (or a signal before uvicorn started) a clean exit with status 0.
+    signal.signal(signal.SIGINT, _exit_cleanly)
+    signal.signal(signal.SIGTERM, _exit_cleanly)
+    from service.data_lock import DataLock
     from service.exposure import check_exposure
+    from service.listener import bind_listener, bound_port
+    from service.logs import configure_logging
     from service.settings import Settings
 
     given = {name[2:].replace("-", "_"): getattr(args, name[2:].replace("-", "_"))
              for name, _ in FLAGS}
     if args.no_default_run:
         given["default_run_env"] = ""
-    settings = Settings(**{k: v for k, v in given.items() if v is not None})
+    settings = Settings.build(given, args.config)
     check_exposure(settings)  # beyond loopback: a token or --insecure, before anything else
-    logging.basicConfig(level=settings.log_level.upper(),
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    host = f"[{settings.host}]" if ":" in settings.host else settings.host
-    print(f"simguard: dashboard at http://{host}:{settings.port}/  "
-          f"(API http://{host}:{settings.port}/api/v1, data in {settings.data_dir})",
-          flush=True)
-    config = uvicorn.Config(create_app(settings), host=settings.host, port=settings.port,
-                            log_level=settings.log_level, access_log=False,
-                            timeout_graceful_shutdown=int(settings.stop_timeout_s))
-    # uvicorn handles SIGTERM (the app's shutdown checkpoints and stops the runs), then raises
-    # it again under the handler found at start: make that a clean exit, status 0.
-    signal.signal(signal.SIGTERM, _exit_cleanly)
-    uvicorn.Server(config).run()
+    configure_logging(settings.log_level, settings.log_format)
+    data_dir = Path(settings.data_dir)
+    # the port first, then the data directory's lock, then anything in it: a start that
+    # fails leaves the directory as it found it
+    sock = bind_listener(settings.host, settings.port, data_dir)
+    try:
+        lock = DataLock.acquire(data_dir, "simguard serve", port=bound_port(sock))
+    except BaseException:
+        sock.close()
+        raise
+    try:
+        import uvicorn  # the heavy imports wait until this daemon knows it may start
+
+        from service.api.app import create_app
+
+        port = bound_port(sock)
+        host = f"[{settings.host}]" if ":" in settings.host else settings.host
+        print(f"simguard: dashboard at http://{host}:{port}/  "
+              f"(API http://{host}:{port}/api/v1, data in {settings.data_dir})", flush=True)
+        log.info("serving on %s:%d, data in %s (pid %d)", host, port, data_dir, os.getpid(),
+                 extra={"event": "serve", "port": port, "data_dir": str(data_dir)})
+        config = uvicorn.Config(create_app(settings, data_lock=lock), host=settings.host,
+                                port=port, log_level=settings.log_level, log_config=None,
+                                access_log=False,
+                                timeout_graceful_shutdown=int(settings.stop_timeout_s))
+        server = uvicorn.Server(config)
+        server.run(sockets=[sock])
+        if not server.started:  # the app's start-up failed (uvicorn logged why)
+            return 1
+    finally:
+        sock.close()
+        lock.release()
+        log.info("stopped; data directory released", extra={"event": "stopped"})
     return 0
 
 
@@ -79,6 +111,8 @@ def add_commands(subparsers: Any) -> None:
     p = subparsers.add_parser("serve", help="run the training daemon and its REST API")
     for name, kw in FLAGS:
         p.add_argument(name, default=None, **kw)
+    p.add_argument("--config", type=Path, metavar="FILE",
+                   help="daemon settings as YAML or JSON (flags and SIMGUARD_* win over it)")
     p.add_argument("--no-default-run", action="store_true",
                    help="do not create the default run in an empty data directory")
     p.set_defaults(func=cmd_serve)
@@ -91,7 +125,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="simguard")
     add_commands(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except (SimguardError, ValidationError) as exc:  # as `simguard` reports it (service.cli)
+        print(f"simguard {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -1,13 +1,18 @@
-"""Daemon settings: flags or SIMGUARD_* environment variables, built once at start-up."""
+"""Daemon settings: flags, SIMGUARD_* environment variables or a settings file (YAML or JSON),
+built once at start-up."""
 
 from __future__ import annotations
 
 import importlib.util
 import os
 from pathlib import Path
+from typing import Any, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from service.errors import InvalidValue
+from service.logs import LogFormat
 
 
 def _cpu_count() -> int:
@@ -56,12 +61,20 @@ class Settings(BaseSettings):
     insecure: bool = False
     status_interval_s: float = Field(default=0.5, gt=0.0, le=10.0)
     stop_timeout_s: float = Field(default=30.0, gt=0.0)
-    log_level: str = "info"
+    log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
+    log_format: LogFormat = "text"  # json: one JSON object a line
+    # how often a worker logs a summary of the violations and restores since its last one
+    log_summary_interval_s: float = Field(default=10.0, gt=0.0)
 
     @field_validator("api_token", mode="before")
     @classmethod
     def _empty_token_is_none(cls, v: object) -> object:
         return None if v == "" else v
+
+    @field_validator("log_level", "log_format", mode="before")
+    @classmethod
+    def _lower(cls, v: object) -> object:
+        return v.lower() if isinstance(v, str) else v
 
     @field_validator("scenes_dir", mode="before")
     @classmethod
@@ -73,6 +86,39 @@ class Settings(BaseSettings):
     def _empty_env_is_none(cls, v: object) -> object:
         return None if v in ("", "none") else v
 
+    @classmethod
+    def build(cls, flags: dict[str, Any], config_file: Path | None = None) -> Settings:
+        """Flags win over SIMGUARD_* variables, which win over the config file (YAML or JSON
+        of these fields), which wins over the defaults."""
+        given = {k: v for k, v in flags.items() if v is not None}
+        if config_file is None:
+            return cls(**given)
+        env = cls(**given)  # its fields_set: the flags' and the environment's
+        by_env = {k: getattr(env, k) for k in env.model_fields_set - set(given)}
+        return cls(**{**read_settings_file(config_file), **by_env, **given})
+
     @property
     def token(self) -> str | None:
         return None if self.api_token is None else self.api_token.get_secret_value()
+
+
+def read_settings_file(path: Path) -> dict[str, Any]:
+    """A settings file's mapping (JSON by its suffix, else YAML); unknown keys are refused
+    when the settings are built, naming the key."""
+    import json
+
+    import yaml
+
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InvalidValue("config", str(path), f"cannot read it: {exc.strerror}") from None
+    try:
+        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as exc:
+        raise InvalidValue("config", str(path), f"not valid JSON or YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise InvalidValue("config", str(path), "must hold a mapping of settings")
+    return {str(k).replace("-", "_"): v for k, v in data.items()}

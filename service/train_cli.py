@@ -12,6 +12,7 @@ import typing
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from service.data_lock import DataLock, holds_data_dir
 from service.errors import InvalidValue
 
 if TYPE_CHECKING:
@@ -170,7 +171,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         existing_data_dir(args)
     config = None if args.resume else config_from(args)
-    return _train(args, config)
+    with DataLock.acquire(Path(args.data_dir), "simguard train", create=config is not None):
+        return _train(args, config)
 
 
 def _train(args: argparse.Namespace, config: RunConfig | None) -> int:
@@ -208,6 +210,7 @@ def cmd_runs(args: argparse.Namespace) -> int:
     return 0
 
 
+@holds_data_dir("simguard restore", create=lambda args: False)
 def cmd_restore(args: argparse.Namespace) -> int:
     from service.daemon_offline import restore_report
 

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import logging
 import os
 import signal
+import sys
 import time
 from collections import deque
 from dataclasses import asdict, dataclass
@@ -16,13 +18,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from service.errors import Conflict
+from service.logs import LogFormat, configure_logging
 from service.worker_errors import describe
+from service.worker_summary import ViolationSummary
 
 if TYPE_CHECKING:
     from service.views import Progress
 
 PR_SET_PDEATHSIG = 1
 OPEN_RETRY_S = 15.0  # a killed predecessor may hold the run's lock for a moment
+STOP_REASONS = {"stopped": "stop command", "interrupted": "shutdown"}
+log = logging.getLogger("simguard.worker")
 
 
 @dataclass(frozen=True)
@@ -33,6 +39,9 @@ class WorkerOptions:
     torch_threads: int
     status_interval_s: float
     parent_pid: int
+    log_level: str = "info"
+    log_format: LogFormat = "text"
+    log_summary_interval_s: float = 10.0
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -56,6 +65,7 @@ class Worker:
         self.fps = 0.0
         self.collected = 0
         self.resumed_from = 0
+        self.summary: ViolationSummary | None = None
 
     def open(self) -> None:
         from service.run import Run
@@ -71,6 +81,13 @@ class Worker:
                     raise
                 time.sleep(0.2)
         self.resumed_from = self.run.frame
+        self.summary = ViolationSummary(self.run, self.opts.log_summary_interval_s)
+        if self.run.frame == 0:
+            log.info("started at frame 0 (%s)", self.run.config.env_id,
+                     extra={"event": "start", "frame": 0})
+        else:
+            log.info("resumed at frame %d from its newest checkpoint", self.run.frame,
+                     extra={"event": "resume", "frame": self.run.frame})
 
     def status(self, now: Progress) -> dict[str, Any]:
         return {
@@ -82,7 +99,8 @@ class Worker:
             "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
             "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid()}
 
-    def send_status(self) -> None:
+    def report(self) -> dict[str, Any]:
+        """The status now and the curve samples since the last report (one more: now)."""
         now = self.run.progress()
         self.samples.append({
             "frame": now.frame, "episode": max(now.episodes - 1, 0),
@@ -90,8 +108,12 @@ class Worker:
                                if self.interval_returns else None),
             "loss": now.loss, "epsilon": now.epsilon, "fps": self.fps, "t": time.time()})
         self.interval_returns = []
-        self.conn.send({"type": "status", "status": self.status(now), "samples": self.samples})
+        out = {"status": self.status(now), "samples": self.samples}
         self.samples = []
+        return out
+
+    def send_status(self) -> None:
+        self.conn.send({"type": "status", **self.report()})
 
     def handle(self, msg: dict[str, Any]) -> None:
         op = msg.get("op")
@@ -99,20 +121,37 @@ class Worker:
             result: Any = None
             if op == "pause":
                 self.paused = True
+                log.info("paused at frame %d", self.run.frame,
+                         extra={"event": "pause", "frame": self.run.frame})
             elif op == "resume":
                 self.paused = False
+                log.info("continues at frame %d", self.run.frame,
+                         extra={"event": "continue", "frame": self.run.frame})
             elif op in ("stop", "shutdown"):
                 self.stop_reason = "stopped" if op == "stop" else "interrupted"
             elif op == "restore":
                 result = asdict(self.run.restore(int(msg["frame"]), mode=msg.get("mode")))
                 self.after_restore()
+                self.log_restore(result)
             else:
                 raise ValueError(f"op={op!r}: unknown worker command")
             reply = {"type": "reply", "id": msg.get("id"), "ok": True, "result": result}
         except Exception as exc:  # the error travels to the API caller as a RemoteError
             reply = {"type": "reply", "id": msg.get("id"), "ok": False, "error": describe(exc)}
-        self.conn.send(reply)
-        self.send_status()
+        # The reply carries the status after the command, and the daemon records it before it
+        # answers the API caller: a read right after the answer shows the command's effect.
+        self.conn.send({**reply, **self.report()})
+
+    def log_restore(self, report: dict[str, Any]) -> None:
+        if self.summary is not None:
+            self.summary.manual_restore()
+        log.info("restored to frame %d (%s, asked for %d, from frame %d): %d frames "
+                 "discarded, %.1f ms", report["frame_after"], report["mode"],
+                 report["target_frame"], report["frame_before"], report["frames_discarded"],
+                 report["seconds"] * 1000,
+                 extra={"event": "restore", "frame": report["frame_after"],
+                        "frame_before": report["frame_before"], "mode": report["mode"],
+                        "restore_id": report["id"]})
 
     def after_restore(self) -> None:
         frame = self.run.frame
@@ -138,8 +177,11 @@ class Worker:
                 if opts.total_frames is not None and run.frame >= opts.total_frames:
                     return "finished"
                 self.step_some(32)
+            if self.summary is not None:
+                self.summary.maybe_log()
             now = time.monotonic()
-            if now - last_status >= opts.status_interval_s:
+            # a paused run reports nothing new: no status write while it sits still
+            if now - last_status >= opts.status_interval_s and not self.paused:
                 # frames collected, not frame difference: a rollback moves the frame back
                 self.fps = 0.0 if self.paused else self.collected / (now - t_fps)
                 t_fps, self.collected, last_status = now, 0, now
@@ -149,9 +191,11 @@ class Worker:
         run = self.run
         total = self.opts.total_frames
         for _ in range(n if total is None else min(n, total - run.frame)):
-            restores = run.session_restores
+            restores, violations, frame = run.session_restores, run.session_violations, run.frame
             run.step(1)
             self.collected += 1
+            if run.session_violations != violations and self.summary is not None:
+                self.summary.note_frame(frame)
             if run.session_restores != restores:
                 self.after_restore()
             elif run.episode_ended and run.last_return is not None:
@@ -162,6 +206,7 @@ class Worker:
 
 def worker_main(opts: WorkerOptions, conn: Connection) -> None:
     _die_with_parent(opts.parent_pid)
+    configure_logging(opts.log_level, opts.log_format, run_id=opts.run_id)
     # Ctrl-C reaches the whole process group; the daemon decides how its workers stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     worker = Worker(opts, conn)
@@ -170,11 +215,29 @@ def worker_main(opts: WorkerOptions, conn: Connection) -> None:
         worker.open()
         worker.send_status()
         state = worker.train()
+        if worker.summary is not None:
+            worker.summary.maybe_log(force=True)
         worker.send_status()
         worker.run.close()
-        conn.send({"type": "exit", "state": state, "frame": worker.run.frame})
+        frame = worker.run.frame
+        if state == "finished":
+            log.info("finished at frame %d (checkpointed)", frame,
+                     extra={"event": "finish", "frame": frame})
+        else:
+            log.info("checkpointed at frame %d on stop (%s)", frame, STOP_REASONS[state],
+                     extra={"event": "checkpoint", "frame": frame, "reason": state})
+        conn.send({"type": "exit", "state": state, "frame": frame})
     except Exception as exc:  # reported to the daemon, which marks the run failed
+        log.exception("failed: %s", exc, extra={"event": "failure"})
         conn.send({"type": "exit", "state": "failed", "error": describe(exc)})
-        raise
+        code = 1
+    else:
+        code = 0
     finally:
         conn.close()
+    # Everything is committed and released (or reported): skip the interpreter's teardown of
+    # torch and MuJoCo, which takes seconds on a busy machine and holds up the daemon's stop.
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -18,31 +18,42 @@ from service.api.content_type import RequireJson
 from service.api.run_view import RunViews
 from service.api.store_view import StoreView
 from service.daemon import Daemon, default_config
+from service.data_lock import DataLock
 from service.settings import Settings
 
 DASHBOARD = Path(__file__).resolve().parent.parent / "dashboard"
 log = logging.getLogger("simguard.api")
 
 
-def create_app(settings: Settings, start_daemon: bool = True) -> FastAPI:
-    """`start_daemon=False` builds the app for its schema only (`simguard openapi`)."""
+def create_app(settings: Settings, start_daemon: bool = True,
+               data_lock: DataLock | None = None) -> FastAPI:
+    """`start_daemon=False` builds the app for its schema only (`simguard openapi`).
+    `data_lock`: the data directory's lock, already held (`simguard serve`); without it the
+    app takes the lock itself at start-up (DataDirBusy when another process holds it)."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        daemon = Daemon(settings)
-        app.state.daemon = daemon
-        app.state.store = StoreView(Path(settings.data_dir))
-        app.state.views = RunViews(daemon, app.state.store)
-        daemon.start()
-        if settings.default_run_env and not daemon.registry.all():
-            run_id = daemon.create(default_config(settings.default_run_env,
-                                                  settings.default_run_frames),
-                                   settings.default_run_frames)
-            log.info("default run %s (%s) created", run_id, settings.default_run_env)
+        lock = data_lock or DataLock.acquire(Path(settings.data_dir), "simguard app",
+                                             port=settings.port)
         try:
-            yield
+            daemon = Daemon(settings)
+            app.state.daemon = daemon
+            app.state.store = StoreView(Path(settings.data_dir))
+            app.state.views = RunViews(daemon, app.state.store)
+            daemon.start()
+            try:
+                if settings.default_run_env and not daemon.registry.all():
+                    run_id = daemon.create(default_config(settings.default_run_env,
+                                                          settings.default_run_frames),
+                                           settings.default_run_frames)
+                    log.info("default run %s (%s) created", run_id, settings.default_run_env,
+                             extra={"run": run_id, "event": "default_run"})
+                yield
+            finally:
+                daemon.shutdown()
         finally:
-            daemon.shutdown()
+            if lock is not data_lock:
+                lock.release()
 
     app = FastAPI(title="simguard", version="1", lifespan=lifespan if start_daemon else None,
                   description="Physics-anomaly guard and auto-rollback for RL training: runs, "
