@@ -70,13 +70,10 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def time_run_sh(scratch: Path) -> dict[str, float]:
-    t0 = time.perf_counter()
-    subprocess.run(["bash", "scripts/setup.sh"], cwd=ROOT, check=True, capture_output=True)
-    setup_s = time.perf_counter() - t0
+def serve_once(data: Path) -> float:
+    """Seconds from `bash scripts/run.sh` to the first 200 of /healthz."""
     port = free_port()
-    env = {**os.environ, "SIMGUARD_PORT": str(port),
-           "SIMGUARD_DATA_DIR": str(scratch / "run-sh-data")}
+    env = {**os.environ, "SIMGUARD_PORT": str(port), "SIMGUARD_DATA_DIR": str(data)}
     t0 = time.perf_counter()
     proc = subprocess.Popen(["bash", "scripts/run.sh"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -100,7 +97,20 @@ def time_run_sh(scratch: Path) -> dict[str, float]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-    return {"setup_sh_s": round(setup_s, 3), "run_sh_to_healthz_s": round(serve_s, 3)}
+    return serve_s
+
+
+def time_run_sh(scratch: Path) -> dict[str, float]:
+    """setup.sh alone, then run.sh twice on one data directory: the first start creates the
+    default run, the second resumes it (the README's "second start")."""
+    t0 = time.perf_counter()
+    subprocess.run(["bash", "scripts/setup.sh"], cwd=ROOT, check=True, capture_output=True)
+    setup_s = time.perf_counter() - t0
+    data = scratch / "run-sh-data"
+    first = serve_once(data)
+    second = serve_once(data)
+    return {"setup_sh_s": round(setup_s, 3), "first_start_to_healthz_s": round(first, 3),
+            "second_start_to_healthz_s": round(second, 3)}
 
 
 def main() -> int:
@@ -128,9 +138,10 @@ def main() -> int:
                   f"{', '.join(heavy) or '-'}", flush=True)
         if args.run_sh:
             result["run_sh"] = time_run_sh(scratch)
-            print(f"scripts/setup.sh, nothing to install: {result['run_sh']['setup_sh_s']:.2f} s;"
-                  f" scripts/run.sh to /healthz 200: {result['run_sh']['run_sh_to_healthz_s']:.2f}"
-                  " s")
+            r = result["run_sh"]
+            print(f"scripts/setup.sh, nothing to install: {r['setup_sh_s']:.2f} s; scripts/run.sh"
+                  f" to /healthz 200: first start {r['first_start_to_healthz_s']:.2f} s, second "
+                  f"start {r['second_start_to_healthz_s']:.2f} s")
     result["load_average_1m_after"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result, indent=2))
     if args.json:

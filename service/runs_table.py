@@ -1,7 +1,7 @@
 """The runs of a data directory as `simguard runs` lists them, read-only from the two SQLite
 files: the Run store's facts (simguard.db) and, for the daemon's runs, the state the daemon
-records (daemon.db), the same one its API shows. Only sqlite3 is imported: listing runs must
-not load torch or mujoco."""
+records (daemon.db), the same one its API shows. Listing runs reads SQLite only: it must not
+load torch or mujoco."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from service.storage.db import DB_NAME as STORE_DB
 from service.worker_state import DB_NAME as DAEMON_DB
 
-STORE_DB = "simguard.db"  # service.storage.store.DB_NAME, which imports torch
 LIVE = ("running", "paused")  # states in which the daemon has a worker holding the run
 # (state, error, deleted, last reported status) of a run the daemon has
 DaemonRecord = tuple[str, str | None, bool, dict[str, Any]]

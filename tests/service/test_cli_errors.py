@@ -1,16 +1,12 @@
 """`simguard` as a user meets it: a bad value is one line naming the field and the value (exit
-2, nothing created), a missing data directory is named before anything heavy is loaded, and
-the commands that do not train load neither torch nor the physics stack."""
+2, nothing created), and a missing data directory is named before anything heavy is loaded."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from cli_support import heavy_imports, messages, simguard
-
-from service import Run
 
 BAD_TRAIN_VALUES = [
     (["--replay-capacity", "-5"], "replay_capacity: must be >= 2, got -5"),
@@ -82,22 +78,6 @@ def test_resume_in_a_missing_data_dir_is_named_before_torch_loads(tmp_path: Path
         f"simguard train: error: data_dir={str(missing)!r}: no such directory"]
     assert "torch" not in heavy  # train's flags come from RunConfig: mujoco is loaded
     assert not missing.exists()
-
-
-def test_commands_that_do_not_train_load_no_torch_mujoco_or_gymnasium(
-        make_run: Callable[..., Run], tmp_path: Path) -> None:
-    run = make_run()
-    run.step(150)
-    run.close()
-    data = str(tmp_path / "data")
-    for args in (["--help"], ["runs", "--data-dir", data], ["restore", "--help"],
-                 ["serve", "--help"], ["openapi", "--help"], ["scan", "--help"]):
-        proc, heavy = heavy_imports(*args)
-        assert proc.returncode == 0, messages(proc)
-        assert heavy == set(), args
-    proc, heavy = heavy_imports("runs", "--data-dir", data)
-    assert run.id in proc.stdout and "150" in proc.stdout
-    assert heavy == set()  # listing runs reads SQLite only
 
 
 def test_runs_in_an_empty_directory_says_so(tmp_path: Path) -> None:

@@ -12,9 +12,7 @@ from service_support import small_config
 
 from service import Run
 from service.api.app import create_app
-from service.runs_table import STORE_DB
 from service.settings import Settings
-from service.storage.store import DB_NAME
 from service.worker_state import Registry
 
 RUNS = "/api/v1/runs"
@@ -28,10 +26,6 @@ def table_of(data: Path) -> dict[str, dict[str, str]]:
     names = head.split()
     rows = [dict(zip(names, line.split(None, len(names) - 1), strict=False)) for line in lines]
     return {r["run"]: r for r in rows}
-
-
-def test_the_store_file_name_is_the_stores() -> None:
-    assert STORE_DB == DB_NAME
 
 
 def test_runs_shows_the_state_and_error_the_daemon_recorded(tmp_path: Path) -> None:
