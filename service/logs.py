@@ -17,7 +17,9 @@ from typing import Any, Literal
 LogFormat = Literal["text", "json"]
 TEXT_FORMAT = "%(asctime)s %(levelname)s %(name)s run=%(run)s: %(message)s"
 # attributes every LogRecord has; the rest of a record's __dict__ came in through `extra`
-_STANDARD = set(vars(logging.LogRecord("", 0, "", 0, "", None, None))) | {"message", "asctime"}
+# (uvicorn's color_message is its message with terminal colours: noise in JSON)
+_STANDARD = set(vars(logging.LogRecord("", 0, "", 0, "", None, None))) | {
+    "message", "asctime", "color_message"}
 
 
 class RunField(logging.Filter):
