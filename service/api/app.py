@@ -33,8 +33,8 @@ def create_app(settings: Settings, start_daemon: bool = True,
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        lock = data_lock or DataLock.acquire(Path(settings.data_dir), "simguard app",
-                                             port=settings.port)
+        # in-process (a TestClient): no server, so no port to name
+        lock = data_lock or DataLock.acquire(Path(settings.data_dir), "simguard app")
         try:
             daemon = Daemon(settings)
             app.state.daemon = daemon

@@ -5,15 +5,20 @@ run in the state it was in and its worker untouched."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import httpx
+import pytest
 from api_support import ROOT, free_port, start_daemon, tiny_run, wait_for
+from fastapi.testclient import TestClient
 
-from service.data_lock import DataLock
+from service.api.app import create_app
+from service.data_lock import DataDirBusy, DataLock, holder_of
+from service.settings import Settings
 
 ONE_SLOT = {"SIMGUARD_STATUS_INTERVAL_S": "0.2", "SIMGUARD_MAX_CONCURRENT_RUNS": "1"}
 
@@ -74,3 +79,15 @@ def test_a_second_owner_of_the_data_dir_changes_nothing(tmp_path: Path) -> None:
     assert first.returncode == 0, out.decode()[-2000:]
     assert b"BrokenPipe" not in out and b"Traceback" not in out, out.decode()[-2000:]
     DataLock.acquire(data, "test").release()  # the first daemon released the directory
+
+
+def test_the_app_in_process_takes_the_lock_too(tmp_path: Path) -> None:
+    """create_app without a held lock (a TestClient) locks the directory at start-up."""
+    settings = Settings(data_dir=tmp_path / "data", default_run_env=None)
+    with TestClient(create_app(settings)):
+        second = TestClient(create_app(settings))
+        with pytest.raises(DataDirBusy, match=f"simguard app \\(pid {os.getpid()}\\)"):
+            second.__enter__()
+        assert holder_of(tmp_path / "data") == {"pid": os.getpid(), "port": None,
+                                                "command": "simguard app"}
+    assert holder_of(tmp_path / "data") is None
