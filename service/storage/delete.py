@@ -14,8 +14,7 @@ from pathlib import Path
 
 from service.errors import Conflict
 from service.storage import files
-from service.storage.db import connect
-from service.storage.store import DB_NAME, Storage, lock_run_dir
+from service.storage.db import DB_NAME, connect
 
 MARKER = "deleting"
 RUN_TABLES = ("checkpoints", "blocks", "weights", "violations", "restores", "metrics",
@@ -30,6 +29,8 @@ def delete_run(data_dir: Path, run_id: str) -> int:
     """Remove every row and file of a run that no process has open; the bytes freed.
 
     NotFound when there is no such run, Conflict when a process has it open."""
+    from service.storage.store import Storage
+
     storage, _, _ = Storage.open(data_dir, run_id)  # holds the run's lock until the end
     try:
         freed = _dir_bytes(storage.root)
@@ -52,7 +53,10 @@ def delete_run(data_dir: Path, run_id: str) -> int:
 
 
 def sweep_deleted(data_dir: Path) -> list[str]:
-    """Remove the directories of deletions a crash interrupted after their rows were gone."""
+    """Remove the directories of deletions a crash interrupted after their rows were gone.
+
+    Runs at every daemon start: the store (and torch with it) is imported only when there is
+    something to sweep, so that the daemon serves without waiting for torch."""
     runs = data_dir / "runs"
     if not (data_dir / DB_NAME).exists() or not runs.is_dir():
         return []
@@ -65,6 +69,8 @@ def sweep_deleted(data_dir: Path) -> list[str]:
     for root in sorted(runs.iterdir()):
         if root.name in known or not (root / MARKER).exists():
             continue
+        from service.storage.store import lock_run_dir
+
         try:
             os.close(lock_run_dir(root))
         except Conflict:
