@@ -180,12 +180,12 @@ class Worker:
             if self.summary is not None:
                 self.summary.maybe_log()
             now = time.monotonic()
-            # a paused run reports nothing new: no status write while it sits still
-            if now - last_status >= opts.status_interval_s and not self.paused:
+            if now - last_status >= opts.status_interval_s:
                 # frames collected, not frame difference: a rollback moves the frame back
                 self.fps = 0.0 if self.paused else self.collected / (now - t_fps)
                 t_fps, self.collected, last_status = now, 0, now
-                self.send_status()
+                if not self.paused:  # a paused run has nothing new: it writes nothing
+                    self.send_status()
 
     def step_some(self, n: int) -> None:
         run = self.run
