@@ -30,9 +30,20 @@ def test_commands_that_do_not_train_load_no_torch_mujoco_or_gymnasium(
     assert heavy == set()  # listing runs reads SQLite only
 
 
-def test_the_daemons_process_does_not_import_torch() -> None:
-    code = "import sys, service.api.app; print(sorted(m for m in ('torch', 'mujoco') " \
-           "if m in sys.modules))"
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120, check=True).stdout
-    assert out.strip() == "['mujoco']"  # RunConfig's checks need the detectors; torch waits
+DAEMON_START = """
+import sys
+from pathlib import Path
+from fastapi.testclient import TestClient
+from service.api.app import create_app
+from service.settings import Settings
+settings = Settings(data_dir=Path(sys.argv[1]), default_run_env=None)
+with TestClient(create_app(settings)) as client:  # the lifespan: the daemon starts
+    assert client.get("/healthz").status_code == 200
+    print(sorted(m for m in ("torch", "mujoco") if m in sys.modules))
+"""
+
+
+def test_the_daemon_serves_without_importing_torch(tmp_path: Path) -> None:
+    out = subprocess.run([sys.executable, "-c", DAEMON_START, str(tmp_path / "data")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "['mujoco']"  # RunConfig's checks need the detectors
