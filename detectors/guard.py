@@ -291,6 +291,10 @@ class RecordChecker:
         self._prev: Snapshot | None = None
         self.counts: Counter[str] = Counter()
 
+    def prime(self, record: GuardRecord) -> None:
+        """Take `record` as the one the next is compared with, without checking it."""
+        self._prev = record.snapshot
+
     def check(self, record: GuardRecord) -> list[Violation]:
         cur = record.snapshot
         if record.action is None:  # a reset: the next step is compared with it

@@ -21,6 +21,7 @@ Algo = Literal["dqn", "double_dqn", "dueling_dqn"]
 Loss = Literal["huber", "mse"]
 OnViolation = Literal["rollback", "quarantine", "alert"]
 RestoreMode = Literal["exact", "paper"]
+Detection = Literal["inline", "deferred"]
 
 
 class RunConfig(BaseModel):
@@ -72,6 +73,12 @@ class RunConfig(BaseModel):
     # end of the episode without reward, so the learner sees the glitch as a dead end instead
     # of never seeing it (see README, headline experiment).
     glitch_terminal: bool = True
+    # "deferred": the detectors run in their own process, `detection_lag` frames behind the
+    # step loop (one hand-off per that many frames; at most two hand-offs outstanding); a
+    # violation found late restores the newest checkpoint at or before its frame
+    # (service/detection/process.py, README "Late detection").
+    detection: Detection = "inline"
+    detection_lag: int = Field(default=500, ge=1, le=100_000)
     retention_bytes: int = Field(default=1 << 30, ge=1 << 16)
 
     @field_validator("hidden_sizes")
@@ -119,6 +126,13 @@ class RunConfig(BaseModel):
             if self.calibrate_steps:
                 raise InvalidValue("calibrate_steps", self.calibrate_steps,
                                    "calibrates the guard, but guard=False turns it off")
+            if self.detection == "deferred":
+                raise InvalidValue("detection", self.detection,
+                                   "defers the guard's detectors, but guard=False turns it off")
+        if self.detection == "deferred" and not self.restore_new_episode:
+            raise InvalidValue("restore_new_episode", self.restore_new_episode,
+                               "deferred detection restores to a checkpoint whose episode the "
+                               "detector process has already moved past: it needs True")
         if self.calibrate_steps and self.guard_profile is not None:
             raise InvalidValue("calibrate_steps", self.calibrate_steps,
                                "calibration starts from the model's defaults, not from a given "

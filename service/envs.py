@@ -51,6 +51,9 @@ def _guard_on(config: RunConfig, mujoco_env: bool) -> bool:
     guard_on = mujoco_env if config.guard is None else config.guard
     if guard_on and not mujoco_env:
         raise InvalidValue("guard", True, f"{config.env_id} is not a MuJoCo env")
+    if config.detection == "deferred" and not guard_on:
+        raise InvalidValue("detection", config.detection,
+                           f"defers the physics guard, which {config.env_id} does not have")
     if not guard_on:
         chosen = {"guard_profile": config.guard_profile,
                   "guard_detectors": config.guard_detectors,
@@ -129,7 +132,8 @@ def make_env(config: RunConfig) -> tuple[gym.Env, PhysicsGuard | None]:
                            f"continuing an episode needs a MuJoCo env, {config.env_id} is not")
     if guard_on:
         guard = PhysicsGuard(env, GuardConfig(profile=profile_in_use(config),
-                                              detectors=config.guard_detectors or DETECTOR_ORDER))
+                                              detectors=config.guard_detectors or DETECTOR_ORDER,
+                                              inline=config.detection == "inline"))
         return guard, guard
     return env, None
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+import torch
+
 from service.errors import CorruptFile, InvalidValue, NotFound
 from service.learning_state import LearningState
 from service.restore.apply import restore_record
@@ -11,10 +13,11 @@ from service.storage import Commit, Drop, Storage
 
 
 def resume(state: LearningState, storage: Storage, at_frame: int | None,
-           pending: int | None) -> None:
+           pending: int | None) -> dict[str, torch.Tensor]:
     """Load the newest durable checkpoint at or before `at_frame` (any when None) into a
     freshly built learning state, verify its digest, and drop the checkpoints after it
-    (reopening earlier is a restore: it leaves the same record as one)."""
+    (reopening earlier is a restore: it leaves the same record as one). Returns the
+    checkpoint's tensors (the run reads what else it stored there)."""
     t0 = time.perf_counter()
     if not storage.checkpoints:
         raise NotFound(f"run {storage.run_id} has no durable checkpoint (its creation was "
@@ -35,7 +38,7 @@ def resume(state: LearningState, storage: Storage, at_frame: int | None,
                           "the restored learning state does not match its digest")
     newest = max(storage.checkpoints)
     if row.frame == newest:
-        return
+        return tensors
     b = state.replay.block_size
     record = restore_record(
         reason=f"reopened at_frame={at_frame}", mode="exact", target_frame=at_frame,
@@ -47,3 +50,4 @@ def resume(state: LearningState, storage: Storage, at_frame: int | None,
         checkpoints_after=row.frame, blocks_past_seq=row.added,
         weights=frozenset(j for j in storage.weights if j >= 1 and (j - 1) * b >= row.start),
         history_from_frame=row.frame)))
+    return tensors

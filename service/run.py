@@ -15,10 +15,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from detectors import Violation
 from service import checkpoint
 from service.config import RunConfig
+from service.detection import records as guard_records
+from service.detection.process import DeferredDetector, LateFinding, lag_summary
 from service.envs import make_env, physics_state, resolve_guard, set_physics_state
 from service.errors import InvalidValue
 from service.learner import ActionCodec, Learner
@@ -40,6 +43,9 @@ from service.storage import Commit, Storage
 from service.storage.retention import enforce_retention
 from service.torch_threads import DEFAULT_TORCH_THREADS, set_torch_threads
 from service.views import Progress, StoredViolation, read_restores, read_violations
+
+# checkpoint tensors holding the guard records not yet checked (deferred detection)
+UNCHECKED = "unchecked."
 
 
 class Run:
@@ -66,6 +72,9 @@ class Run:
         self._metrics: list[tuple[int, int, float, int, float]] = []
         self._violations: list[tuple[int, int, dict[str, Any], str]] = []
         self._quarantine: list[tuple[int, int, str, bytes]] = []
+        # deferred detection: the detectors in their own process (service/detection)
+        self.detector = DeferredDetector(config, config.detection_lag) \
+            if config.detection == "deferred" else None
 
     # --- lifecycle ------------------------------------------------------------------------
 
@@ -128,10 +137,14 @@ class Run:
         """Reopen at the newest durable checkpoint (or the newest at or before `at_frame`,
         dropping later ones); its digest is verified against the recorded one."""
         storage, config_json, pending = Storage.open(Path(data_dir), run_id)
+        run: Run | None = None
         try:
             run = cls(RunConfig.model_validate_json(config_json), storage, torch_threads)
-            resume(run.state, storage, at_frame, pending)
+            tensors = resume(run.state, storage, at_frame, pending)
+            run._check_unchecked(tensors)
         except BaseException:
+            if run is not None and run.detector is not None:
+                run.detector.close()
             storage.close()
             raise
         return run
@@ -141,10 +154,16 @@ class Run:
         if self.closed:
             return
         self.closed = True
-        if self.frame not in self.storage.checkpoints or self._metrics or self._violations:
-            self._checkpoint("close")
-        self.storage.close()
-        self.env.close()
+        try:
+            if self.detector is not None:  # every frame checked before the state is committed
+                self._act_on_late(self.detector.drain())
+        finally:
+            if self.frame not in self.storage.checkpoints or self._metrics or self._violations:
+                self._checkpoint("close")
+            if self.detector is not None:
+                self.detector.close()
+            self.storage.close()
+            self.env.close()
 
     def __enter__(self) -> Run:
         return self
@@ -166,11 +185,15 @@ class Run:
         seed = self.state.begin_episode()
         if self.guard is not None:
             self.guard.frame = self.state.frame
-        obs, _ = self.env.reset(seed=seed)
+        obs, info = self.env.reset(seed=seed)
+        if self.detector is not None:
+            self.detector.submit(self.state.frame, info["guard_record"])
         self.obs = np.asarray(obs, np.float32)
 
     def _collect_one(self) -> None:
         st = self.state
+        if self.detector is not None:  # act on what came back before taking the next step
+            self._act_on_late(self.detector.poll())
         if st.needs_reset or self.obs is None:
             self._begin_episode()
         frame = st.frame
@@ -179,6 +202,8 @@ class Run:
         if self.guard is not None:
             self.guard.frame = frame  # violations then carry the run's frame
         next_obs, reward, terminated, truncated, info = self.env.step(self.codec.to_env(action))
+        if self.detector is not None:
+            self.detector.submit(frame, info["guard_record"])
         t = Transition(self.obs, action, float(reward), np.asarray(next_obs, np.float32),
                        bool(terminated), bool(truncated), frame, st.episode_id,
                        tuple(info.get("violations", ())))
@@ -235,6 +260,77 @@ class Run:
             self._store(t)
         return False
 
+    # --- late violations (deferred detection) ---------------------------------------------
+
+    def _act_on_late(self, findings: list[LateFinding]) -> None:
+        for found in sorted(findings, key=lambda f: f.frame):
+            if self.detector is not None and found.epoch != self.detector.epoch:
+                continue  # an earlier finding's restore threw this history away
+            self._late_violation(found.frame, found.violations)
+
+    def _late_violation(self, frame: int, violations: tuple[Violation, ...]) -> None:
+        """A violation of frame `frame` found after the learner may have trained on it:
+        rollback restores the newest checkpoint at or before it (everything learned from the
+        glitch and after it is gone); the other policies record it and keep a copy apart."""
+        cfg = self.config
+        self.session_violations += len(violations)
+        self.session_by_detector.update(v.detector for v in violations)
+        t = self._held_transition(frame)
+        episode = t.episode if t is not None else self.state.episode_id
+        self._violations += [(frame, episode, v.to_dict(), cfg.on_violation) for v in violations]
+        glitch = replace(t, violations=violations) if t is not None else None
+        if cfg.on_violation == "rollback" and frame >= self.oldest_restorable_frame():
+            self.restore(frame, mode="exact", reason="late violation",
+                         pending=(glitch,) if glitch is not None else ())
+            if self.detector is not None:
+                self.detector.restart_epoch()
+            if cfg.glitch_terminal and glitch is not None and glitch.is_finite():
+                # the dead end takes the restored frame: frames grow with replay seq
+                self._store(replace(glitch, reward=0.0, terminated=True, truncated=False,
+                                    violations=(), frame=self.frame,
+                                    episode=self.state.episode_id), finite=True)
+                self.state.count_dead_end()
+                self._train_and_commit()
+            return
+        if glitch is not None:
+            names = ",".join(v.detector for v in violations)
+            self._quarantine.append((frame, episode, f"late {names}", quarantine_blob(glitch)))
+
+    def _held_transition(self, frame: int) -> Transition | None:
+        """The transition of `frame` if the replay memory holds it."""
+        seq = self.replay.first_seq_at_or_after(frame)
+        if seq is None or seq >= self.replay.added:
+            return None
+        a = self.replay.export(seq, seq + 1)
+        if int(a["frame"][0]) != frame:
+            return None
+        return Transition(a["obs"][0], a["action"][0], float(a["reward"][0]), a["next_obs"][0],
+                          bool(a["terminated"][0]), bool(a["truncated"][0]), frame,
+                          int(a["episode"][0]))
+
+    def _check_unchecked(self, tensors: dict[str, torch.Tensor]) -> None:
+        """Reopening: the records the checkpoint was committed with but that were not yet
+        checked are checked now, in this process, before training goes on."""
+        arrays = {k[len(UNCHECKED):]: v.numpy() for k, v in tensors.items()
+                  if k.startswith(UNCHECKED)}
+        if not arrays or self.guard is None:
+            return
+        records = guard_records.unpack(arrays, self.codec.low is None,
+                                       str(self.storage.root / "checkpoints"))
+        if not records:
+            return
+        checker = self.guard.checker()
+        checker.prime(records[0][1])
+        findings = [LateFinding(0, frame, tuple(found)) for frame, record in records[1:]
+                    if (found := checker.check(record))]
+        if findings and self.detector is not None:
+            findings = [replace(f, epoch=self.detector.epoch) for f in findings]
+        self._act_on_late(findings)
+
+    def detection_lag(self) -> dict[str, float]:
+        """Deferred detection: frames from a step to its verdict (median, p90, p99, max)."""
+        return lag_summary(list(self.detector.lags)) if self.detector is not None else {}
+
     def _store(self, t: Transition, finite: bool | None = None) -> None:
         j = self.replay.next_eviction_block()
         if j is not None:  # W_j: the weights just before the update that follows B_j's eviction
@@ -272,6 +368,12 @@ class Run:
         """Write the checkpoint file of the state now; its row is committed by the caller."""
         obs = None if self.state.needs_reset else self.obs
         tensors, meta = self.state.capture(physics_state(self.env), obs)
+        if self.detector is not None:  # committed with what is not yet checked: see README
+            pending = self.detector.unchecked_with_prime()
+            if pending:
+                packed = guard_records.pack(
+                    pending, int(np.prod(self.env.observation_space.shape)), self.codec.dims)
+                tensors.update({UNCHECKED + k: torch.from_numpy(v) for k, v in packed.items()})
         self.storage.put_checkpoint(self.frame, self.replay.added, self.replay.size,
                                     self.state.digest(cached=True), tensors, meta, reason)
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 from service_support import small_config
 
+from detectors import Violation
 from service import Run
 
 BLOCK = 100
@@ -24,8 +25,9 @@ class ExactRestore(RuleBasedStateMachine):
     def create(self, seed: int, algo: str) -> None:
         self.dir = Path(tempfile.mkdtemp(prefix="simguard-exact-"))
         # capacity 300: restores reach back past what the ring still holds
+        # glitch_terminal=False: a late violation's restore then leaves exactly the checkpoint
         self.run = Run.create(small_config(seed=seed, algo=algo, replay_capacity=300,
-                                           block_size=BLOCK), self.dir)
+                                           block_size=BLOCK, glitch_terminal=False), self.dir)
         self.seen: dict[int, tuple[str, list[int]]] = {0: self._now()}
 
     def _now(self) -> tuple[str, list[int]]:
@@ -54,6 +56,23 @@ class ExactRestore(RuleBasedStateMachine):
         assert self.run.frame == expected_c
         assert self._now() == self.seen[expected_c]
         # history after c is gone: a later restore cannot land there
+        self.seen = {f: v for f, v in self.seen.items() if f <= expected_c}
+
+    @rule(data=st.data())
+    def late_violation(self, data: st.DataObject) -> None:
+        """A violation of a past frame reported now (deferred detection): back to the newest
+        checkpoint at or before it, whatever the learner did since."""
+        if self.run.frame == self.run.oldest_restorable_frame():
+            return
+        frame = data.draw(st.integers(self.run.oldest_restorable_frame(), self.run.frame - 1))
+        expected_c = max(f for f in self.seen if f <= frame)
+        restores = len(self.run.restores())
+        self.run._late_violation(frame, (Violation("energy", frame, 2.0, "late"),))
+        assert self.run.frame == expected_c
+        assert self._now() == self.seen[expected_c]
+        report = self.run.restores()[-1]
+        assert len(self.run.restores()) == restores + 1
+        assert report.reason == "late violation" and report.checkpoint_frame == expected_c
         self.seen = {f: v for f, v in self.seen.items() if f <= expected_c}
 
     @rule(data=st.data())

@@ -1,0 +1,1 @@
+"""Deferred detection: the detectors in their own process, behind the step loop."""

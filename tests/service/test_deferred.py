@@ -1,0 +1,152 @@
+"""Deferred detection (RunConfig.detection="deferred") on real runs of ThinWall-v0: the
+detectors in their own process, violations acted on late, nothing lost in the hand-off or in a
+crash, a dead detector process a run error."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from service import Run, RunConfig
+from service.detection.process import DetectorFailed
+from service.errors import InvalidValue
+from service.run import UNCHECKED
+
+
+def _config(**overrides: Any) -> RunConfig:
+    base: dict[str, Any] = dict(
+        env_id="simguard/ThinWall-v0", seed=1, hidden_sizes=(32,), batch_size=32,
+        replay_capacity=1000, block_size=100, learning_starts=100, train_every=4,
+        target_update_every=100, epsilon_decay_frames=2000, detection="deferred",
+        detection_lag=50)
+    base.update(overrides)
+    return RunConfig(**base)
+
+
+def _found(run: Run) -> set[tuple[int, str]]:
+    return {(v.frame, v.violation.detector) for v in run.violations()}
+
+
+def test_every_violation_found_inline_is_found_deferred(tmp_path: Path) -> None:
+    """on_violation=alert changes nothing the run learns, so the inline and the deferred run
+    collect the same frames: the deferred one must report exactly the same findings."""
+    runs = [Run.create(_config(on_violation="alert", detection=mode), tmp_path / mode)
+            for mode in ("inline", "deferred")]
+    try:
+        for run in runs:
+            run.step(1500)
+        lag = runs[1].detection_lag()
+        runs[1].close()  # the last verdicts come in as it stops
+        reopened = Run.open(tmp_path / "deferred", runs[1].id)
+        inline, deferred = _found(runs[0]), _found(reopened)
+        reopened.close()
+        assert len(inline) >= 3  # random exploration rams the wall from the first episodes
+        assert deferred == inline
+        assert lag["max"] <= 3 * 50
+    finally:
+        for run in runs:
+            run.close()
+
+
+def test_a_late_violation_restores_before_its_frame(tmp_path: Path) -> None:
+    run = Run.create(_config(), tmp_path)
+    try:
+        run.step(1500)
+        late = [r for r in run.restores() if r.reason == "late violation"]
+        assert late, "no crossing in 1,500 frames of ThinWall-v0"
+        by_id = {v.id: v for v in run.violations()}
+        for r in late:
+            assert r.mode == "exact" and r.checkpoint_frame is not None
+            violation = by_id[r.violation_id]
+            # the newest checkpoint at or before the glitch: what was learned from it is gone
+            assert r.checkpoint_frame <= violation.frame < r.frame_before
+            assert r.frames_discarded == r.frame_before - r.checkpoint_frame
+            assert violation.restore_id == r.id
+        assert sum(r.frames_discarded for r in late) > 0
+        assert run.detection_lag()["median"] > 0
+    finally:
+        run.close()
+
+
+def test_a_dead_detector_process_fails_the_run(tmp_path: Path) -> None:
+    run = Run.create(_config(), tmp_path)
+    try:
+        run.step(60)
+        assert run.detector is not None
+        os.kill(run.detector.pid, signal.SIGKILL)
+        with pytest.raises(DetectorFailed, match=r"exit code -9.*frames unchecked"):
+            run.step(400)
+    finally:
+        run.close()
+
+
+def test_deferred_detection_needs_the_guard(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="detection='deferred'"):
+        _config(guard=False)
+    with pytest.raises(ValueError, match="restore_new_episode=False"):
+        _config(restore_new_episode=False)
+    with pytest.raises(InvalidValue, match="detection='deferred'.*CartPole"):
+        Run.create(_config(env_id="CartPole-v1"), tmp_path)
+
+
+CRASH = textwrap.dedent("""
+    import os, signal, sys
+    from service import Run, RunConfig
+    config = RunConfig.model_validate_json(sys.argv[2])
+    run = Run.create(config, sys.argv[1])
+    print(run.id, flush=True)
+    run.step(int(sys.argv[3]))
+    os.kill(os.getpid(), signal.SIGKILL)
+""")
+
+
+def _crash(data: Path, config: RunConfig, frames: int) -> str:
+    done = subprocess.run([sys.executable, "-c", CRASH, str(data), config.model_dump_json(),
+                           str(frames)], capture_output=True, text=True, timeout=300,
+                          check=False)
+    assert done.returncode == -signal.SIGKILL, done.stderr[-2000:]
+    return done.stdout.split()[0]
+
+
+def _kill_and_reopen(tmp_path: Path, frames: int) -> None:
+    # the hand-off is longer than the run: every committed checkpoint holds unchecked frames
+    config = _config(detection_lag=5000, on_violation="rollback")
+    run_id = _crash(tmp_path, config, frames)
+    from service.storage import Storage
+
+    storage, _, _ = Storage.open(tmp_path, run_id)
+    newest = max(storage.checkpoints)
+    tensors, _ = storage.read_checkpoint(newest)
+    storage.close()
+    tags = tensors[UNCHECKED + "tag"].tolist()
+    resets = tensors[UNCHECKED + "is_reset"].tolist()
+    steps = [t for t, r in zip(tags, resets, strict=True) if not r]
+    # every frame before the checkpoint is recorded unchecked, once, in order
+    assert steps == list(range(newest)), (steps[:5], newest)
+    run = Run.open(tmp_path, run_id)  # verifies the digest, then checks those frames
+    try:
+        found = run.violations()
+        assert found, "ThinWall's random exploration crossed the wall: the reopen must see it"
+        first = min(v.frame for v in found)
+        late = [r for r in run.restores() if r.reason == "late violation"]
+        assert late and late[0].checkpoint_frame <= first
+        assert run.frame <= newest
+    finally:
+        run.close()
+
+
+def test_frames_unchecked_at_a_crash_are_checked_on_reopen(tmp_path: Path) -> None:
+    _kill_and_reopen(tmp_path, 350)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("frames", [130, 199, 201, 260, 333, 410, 499, 555, 620, 777])
+def test_sigkill_trials_with_deferred_detection(tmp_path: Path, frames: int) -> None:
+    _kill_and_reopen(tmp_path, frames)
