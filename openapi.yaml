@@ -1080,6 +1080,19 @@ components:
           type: boolean
           title: Glitch Terminal
           default: true
+        detection:
+          type: string
+          enum:
+          - inline
+          - deferred
+          title: Detection
+          default: inline
+        detection_lag:
+          type: integer
+          maximum: 100000.0
+          minimum: 1.0
+          title: Detection Lag
+          default: 500
         retention_bytes:
           type: integer
           minimum: 65536.0
@@ -1584,6 +1597,19 @@ components:
           type: boolean
           title: Glitch Terminal
           default: true
+        detection:
+          type: string
+          enum:
+          - inline
+          - deferred
+          title: Detection
+          default: inline
+        detection_lag:
+          type: integer
+          maximum: 100000.0
+          minimum: 1.0
+          title: Detection Lag
+          default: 500
         retention_bytes:
           type: integer
           minimum: 65536.0
