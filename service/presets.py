@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from scenes import THINWALL_ID
+from scenes import GATEPUSH_ID, THINWALL_ID
 from service.config import RunConfig
 
 
@@ -27,12 +27,27 @@ def thinwall_settings(seed: int = 0, frames: int = 60_000) -> dict[str, Any]:
     }
 
 
+def gatepush_settings(seed: int = 0, frames: int = 60_000) -> dict[str, Any]:
+    """DQN on GatePush-v0, the second glitch-pays scene: ThinWall-v0's learner settings, so
+    that the experiment compares the scenes, not the learners.
+
+    Each of the two force axes is cut into `action_bins` 5 levels (-1, -0.5, 0, 0.5, 1), so
+    full-force ramming and braking are both among the actions. gamma 0.95 makes the 12-step
+    ram through the wall (60-75% of them pass) better paid than the ~37-step route through
+    the gate; half the training episodes start anywhere in the arena (exploring starts), for
+    the same reason as ThinWall-v0's.
+    """
+    return {**thinwall_settings(seed, frames), "env_id": GATEPUSH_ID, "action_bins": 5}
+
+
 def preset_config(env_id: str, seed: int = 0, frames: int = 60_000,
                   **overrides: Any) -> RunConfig:
-    """The preset for env_id: ThinWall-v0's own, else a small network that trains visibly on
-    two cores."""
+    """The preset for env_id: ThinWall-v0's or GatePush-v0's own, else a small network that
+    trains visibly on two cores."""
     if env_id == THINWALL_ID:
         settings = thinwall_settings(seed, frames)
+    elif env_id == GATEPUSH_ID:
+        settings = gatepush_settings(seed, frames)
     else:
         settings = {"env_id": env_id, "seed": seed, "hidden_sizes": (64, 64),
                     "replay_capacity": 50_000, "block_size": 1_000, "learning_starts": 1_000,
