@@ -74,8 +74,8 @@ class GatePushEnv(MujocoEnv):
         self._walls = np.array([self.model.geom(name).id for name in ("wall_south",
                                                                       "wall_north")])
         self._rest_z = _resting_height(self.model)
-        # a private MjData for collision at the end-of-step pose; the env's own is never
-        # written outside mj_step, so that guarded and unguarded runs stay bit-identical
+        # collision at the end-of-step pose runs on a private MjData: the env's own then
+        # holds only what mj_step wrote, and guarded and unguarded runs stay bit-identical
         self._probe = mujoco.MjData(self.model)
 
     def _get_obs(self) -> NDArray[np.float64]:
@@ -149,7 +149,7 @@ def _checked_action(action: Any) -> NDArray[np.float64]:
 
 def _resting_height(model: mujoco.MjModel) -> float:
     """The box's z at rest on the floor: qpos0 has it just touching, and its weight sinks it
-    a few millimetres into the soft contact."""
+    a fraction of a millimetre into the soft contact."""
     data = mujoco.MjData(model)
     mujoco.mj_step(model, data, nstep=100)
     return float(data.qpos[2])

@@ -147,7 +147,7 @@ def test_random_running_raises_no_violation_on_a_clean_step():
 def test_the_box_slides_on_the_floor_without_hopping():
     """Contact friction at these speeds would lift the box off the floor (MuJoCo's convex
     contacts separate at mu times the sliding speed); the scene's dry joint friction must
-    not. The box may sink a few millimetres into the soft floor, never leave it."""
+    not. The box stays sunk a fraction of a millimetre into the soft floor, never leaves it."""
     env = gym.make(scenes.GATEPUSH_ID, random_start_fraction=0.5)
     env.reset(seed=5)
     env.action_space.seed(5)
@@ -160,7 +160,7 @@ def test_the_box_slides_on_the_floor_without_hopping():
         if terminated or truncated:
             env.reset()
     assert max(speeds) > 4.0  # fast enough that contact friction would have hopped
-    assert min(heights) > -0.006 and max(heights) < 0.001
+    assert min(heights) > -0.002 and max(heights) < 0.0  # z < 0: still in contact
 
 
 def _trajectory(seed: int, guard: bool, steps: int = 400) -> list[tuple[Any, ...]]:
@@ -239,7 +239,7 @@ def test_default_starts_stay_west_of_the_wall_at_rest_on_the_floor():
     assert np.abs(starts[:, :2] - gatepush.START).max() <= 0.1
     assert (starts[:, 2:] == 0.0).all()
     z = env.unwrapped.data.qpos[2]
-    assert -0.006 < z < 0.0  # sunk into the soft floor by its weight, not dropped onto it
+    assert -0.002 < z < 0.0  # sunk into the soft floor by its weight, not dropped onto it
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
