@@ -10,6 +10,7 @@ from typing import Any, NamedTuple, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import NDArray
 
 from detectors.energy import CONSISTENCY_RATIO, EnergyConfig, energy
 from detectors.findings import (
@@ -82,6 +83,10 @@ def mujoco_parts(env: gym.Env) -> tuple[Any, Any, int]:
             f"{type(base).__name__} has model={type(model).__name__}, data={type(data).__name__}"
         )
     return model, data, int(getattr(base, "frame_skip", 1))
+
+
+def _doubles(values: Any) -> NDArray[np.float64]:
+    return np.ascontiguousarray(values, dtype=np.float64)
 
 
 class DetectorSuite:
@@ -194,14 +199,20 @@ class DetectorSuite:
     def quick_test(self) -> QuickTest | None:
         """clean_at_a_glance's numbers for the native reader, or None where it cannot run
         them (extra detectors): then the Python test runs."""
-        en, kin, on = self.energy, self.kinematics, self._on
+        en, kin, on, tun = self.energy, self.kinematics, self._on, self.tunnelling
         if not self._glance:
             return None
         return QuickTest(
             state_weight=self._state_weight, penetration=on[PENETRATION],
             alarm=np.ascontiguousarray(self._contact_alarm, dtype=np.float64),
             tunnels=self._tunnels, positions=self._positions,
-            move_weight=np.ascontiguousarray(self._move_weight, dtype=np.float64),
+            jump_sq=_doubles(tun.jump_sq), enter_depth=_doubles(tun.enter_depth),
+            thickness=_doubles(tun.geom_thickness), rbound=_doubles(tun.rbound),
+            candidate_ptr=np.ascontiguousarray(tun.candidate_ptr, dtype=np.int64),
+            candidate_idx=np.ascontiguousarray(tun.candidate_idx, dtype=np.int64),
+            min_thickness=tun.min_thickness, min_enter=tun.min_enter,
+            orientations=tun.orientations, box_centre=_doubles(tun.box_centre),
+            box_half=_doubles(tun.box_half),
             kinematics=self._kinematics_apart, error=kin.error, slack=kin.slack,
             kinematics_tol=np.ascontiguousarray(kin.tol, dtype=np.float64),
             slack_scale=SLACK_SCALE, energy=on[ENERGY], metered=en.metered, force=en.force,

@@ -179,9 +179,19 @@ class QuickTest:
     state_weight: NDArray[np.float64]  # over Snapshot.flat
     penetration: bool
     alarm: NDArray[np.float64]  # (ngeom, ngeom) contact depth that fails the test
-    tunnels: bool
+    tunnels: bool  # tunnelling.paths_to_cast's triggers and broad phase:
     positions: slice
-    move_weight: NDArray[np.float64]
+    jump_sq: NDArray[np.float64]  # per geom
+    enter_depth: NDArray[np.float64]  # geom x geom
+    thickness: NDArray[np.float64]
+    rbound: NDArray[np.float64]
+    candidate_ptr: NDArray[np.int64]
+    candidate_idx: NDArray[np.int64]
+    min_thickness: float
+    min_enter: float
+    orientations: slice
+    box_centre: NDArray[np.float64]  # (ngeom, 3)
+    box_half: NDArray[np.float64]
     kinematics: bool  # RK4's own displacement test
     error: slice
     slack: slice
@@ -289,7 +299,18 @@ class SnapshotReader:
             part_length=self._part_length.ctypes.data, size=self._size,
             mocap=int(self._mocap), flex=int(self._flex), floor=self.contact_floor)
         self._struct_address = ctypes.addressof(struct)
+        self._grow_kept(struct, 64)
         return struct
+
+    def _grow_kept(self, struct: ReaderStruct, capacity: int) -> None:
+        """Buffers the C reader copies the kept contacts into (it counts past the end)."""
+        self._kept_depth = np.zeros(capacity)
+        self._kept_geom = np.zeros((capacity, 2), dtype=np.int32)
+        self._kept_exclude = np.zeros(capacity, dtype=np.int32)
+        struct.capacity = capacity
+        struct.kept_depth = self._kept_depth.ctypes.data
+        struct.kept_geom = self._kept_geom.ctypes.data
+        struct.kept_exclude = self._kept_exclude.ctypes.data
 
     def set_quick_test(self, quick: QuickTest | None) -> None:
         """Run `quick` as each snapshot is read (native reader only: `read_tested`)."""
@@ -307,8 +328,29 @@ class SnapshotReader:
         struct.ngeom = ngeom
         struct.tunnels = int(quick.tunnels)
         struct.positions_at = quick.positions.start
-        struct.positions_length = quick.positions.stop - quick.positions.start
-        struct.move_weight = quick.move_weight.ctypes.data if quick.move_weight.size else 0
+        if quick.tunnels:
+            sizes = {"positions": (quick.positions.stop - quick.positions.start) // 3,
+                     "jump_sq": quick.jump_sq.size, "thickness": quick.thickness.size,
+                     "rbound": quick.rbound.size, "candidate_ptr": quick.candidate_ptr.size - 1,
+                     "enter_depth": quick.enter_depth.shape[0], "alarm": ngeom}
+            if len(set(sizes.values())) != 1:
+                raise ValueError(f"QuickTest geom counts disagree: {sizes}")
+            struct.jump_sq = quick.jump_sq.ctypes.data
+            struct.enter_depth = quick.enter_depth.ctypes.data
+            struct.thickness = quick.thickness.ctypes.data
+            struct.rbound = quick.rbound.ctypes.data
+            struct.candidate_ptr = quick.candidate_ptr.ctypes.data
+            struct.candidate_idx = (quick.candidate_idx.ctypes.data
+                                    if quick.candidate_idx.size else 0)
+            self._moved_sq = np.zeros(ngeom)
+            struct.moved_sq = self._moved_sq.ctypes.data
+            if quick.box_centre.shape != (ngeom, 3) or quick.box_half.shape != (ngeom, 3):
+                raise ValueError(f"QuickTest boxes are {quick.box_centre.shape}, "
+                                 f"{quick.box_half.shape}; expected ({ngeom}, 3)")
+            struct.orientations_at = quick.orientations.start
+            struct.box_centre = quick.box_centre.ctypes.data
+            struct.box_half = quick.box_half.ctypes.data
+        struct.min_thickness, struct.min_enter = quick.min_thickness, quick.min_enter
         struct.kinematics = int(quick.kinematics)
         struct.error_at, struct.slack_at = quick.error.start, quick.slack.start
         struct.nlin = quick.error.stop - quick.error.start
@@ -348,8 +390,14 @@ class SnapshotReader:
         self._last_flat = flat  # the C reader keeps a pointer to it for the next test
         max_depth = struct.max_depth
         depth, geom, exclude = _EMPTY_F, _EMPTY_G, _EMPTY_I
-        if struct.kept:
-            depth, geom, exclude = self._kept_contacts()
+        kept = struct.kept
+        if kept:
+            if kept <= struct.capacity:
+                depth, geom = self._kept_depth[:kept].copy(), self._kept_geom[:kept].copy()
+                exclude = self._kept_exclude[:kept].copy()
+            else:  # more than the buffers hold: this once from MjData, larger buffers next
+                depth, geom, exclude = self._kept_contacts()
+                self._grow_kept(struct, 2 * kept)
         return _new_tuple(Snapshot, (frame, self._data.time, struct.energy, flat,
                                      self._layout, max_depth, depth, geom, exclude,
                                      self._warning.tobytes(), after_reset)), failed

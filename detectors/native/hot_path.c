@@ -184,9 +184,26 @@ typedef struct {
   int penetration;
   const double* alarm;          /* ngeom x ngeom */
   int ngeom;
-  int tunnels;
-  int64_t positions_at, positions_length;
-  const double* move_weight;    /* positions_length */
+  int tunnels;                  /* tunnelling.paths_to_cast's triggers and broad phase: */
+  int64_t positions_at;         /* ngeom geom centres, 3 numbers each */
+  const double* jump_sq;        /* per geom: squared move that triggers a check (inf: never) */
+  const double* enter_depth;    /* ngeom x ngeom */
+  const double* thickness;      /* per geom */
+  const double* rbound;         /* per geom */
+  const int64_t* candidate_ptr; /* ngeom + 1: g's candidates are */
+  const int64_t* candidate_idx; /* candidate_idx[candidate_ptr[g] : candidate_ptr[g + 1]] */
+  double min_thickness, min_enter;
+  double* moved_sq;             /* ngeom scratch */
+  int64_t orientations_at;      /* ngeom row-major rotations, 9 numbers each */
+  const double* box_centre;     /* ngeom x 3: bounding box in the geom's frame */
+  const double* box_half;
+  const double* prev_orientations;  /* set per test */
+  const double* now_orientations;
+  /* the kept contacts of the last read, up to `capacity` */
+  int64_t capacity;
+  double* kept_depth;
+  int* kept_geom;               /* capacity x 2 */
+  int* kept_exclude;
   int kinematics;               /* RK4's own test (exact integrators: in state_weight) */
   int64_t error_at, slack_at, nlin;
   const double* kinematics_tol; /* nlin */
@@ -208,7 +225,102 @@ typedef struct {
   int prev_warnings[mjNWARNING];
 } sg_reader;
 
-static int sg_quick_test(const sg_reader* r, const double* now, double time) {
+/* Can g's centre path have come within reach of candidate h (tunnelling.paths_to_cast's
+   broad phase)? Slightly generous at the boundary, and yes when anything is not finite:
+   Python's shortcut then decides exactly. */
+static int sg_near(const sg_reader* r, const double* p0, const double* p1, int64_t g,
+                   int64_t h) {
+  double rel0[3], d[3], dd = 0.0, rd = 0.0;
+  for (int k = 0; k < 3; k++) {
+    rel0[k] = p0[3 * g + k] - p0[3 * h + k];
+    d[k] = (p1[3 * g + k] - p1[3 * h + k]) - rel0[k];
+    dd += d[k] * d[k];
+    rd += rel0[k] * d[k];
+  }
+  double t = -rd / (dd > 1e-300 ? dd : 1e-300);
+  if (t != t) return 1;
+  t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+  double near = 0.0;
+  for (int k = 0; k < 3; k++) {
+    double c = rel0[k] + t * d[k];
+    near += c * c;
+  }
+  double reach = r->rbound[h] + sqrt(r->moved_sq[h]);
+  if (near > reach * reach * (1.0 + 1e-9)) return 0;
+  /* narrow phase: the path in h's own frame (row vector times rotation) against h's
+     bounding box, a slab test with the box widened by a hair */
+  const double* m0 = r->prev_orientations + 9 * h;
+  const double* m1 = r->now_orientations + 9 * h;
+  const double* centre = r->box_centre + 3 * h;
+  const double* half = r->box_half + 3 * h;
+  double enter = -INFINITY, leave = INFINITY;
+  for (int k = 0; k < 3; k++) {
+    double a = 0.0, b = 0.0;
+    for (int j = 0; j < 3; j++) {
+      a += (p0[3 * g + j] - p0[3 * h + j]) * m0[3 * j + k];
+      b += (p1[3 * g + j] - p1[3 * h + j]) * m1[3 * j + k];
+    }
+    a -= centre[k];
+    b -= centre[k];
+    double w = half[k] * (1.0 + 1e-9) + 1e-12;
+    double dk = b - a;
+    if (a != a || b != b) return 1;
+    if (dk == 0.0) {
+      if (fabs(a) > w) return 0;
+      continue;
+    }
+    double t1 = (-w - a) / dk, t2 = (w - a) / dk;
+    double lo = t1 < t2 ? t1 : t2, hi = t1 < t2 ? t2 : t1;
+    if (lo > enter) enter = lo;
+    if (hi < leave) leave = hi;
+  }
+  return enter <= leave && leave >= 0.0 && enter <= 1.0;
+}
+
+/* True when tunnelling.paths_to_cast may find a path to cast: a geom that moved farther than
+   its trigger past a thin enough candidate, or a contact deep enough for a centre to be in,
+   and the path comes within the candidate's reach. Otherwise it returns None for sure. */
+static int sg_may_tunnel(sg_reader* r, const double* now, const double* before) {
+  r->prev_orientations = before + r->orientations_at;
+  r->now_orientations = now + r->orientations_at;
+  const double* p1 = now + r->positions_at;
+  const double* p0 = before + r->positions_at;
+  int64_t n = r->ngeom;
+  double most = 0.0;
+  for (int64_t g = 0; g < n; g++) {
+    double dx = p1[3 * g] - p0[3 * g], dy = p1[3 * g + 1] - p0[3 * g + 1];
+    double dz = p1[3 * g + 2] - p0[3 * g + 2];
+    double m = dx * dx + dy * dy + dz * dz;
+    if (m != m) return 1;
+    r->moved_sq[g] = m;
+    if (m > most) most = m;
+  }
+  for (int64_t g = 0; g < n; g++) {
+    double m = r->moved_sq[g];
+    if (!(m > r->jump_sq[g])) continue;
+    for (int64_t k = r->candidate_ptr[g]; k < r->candidate_ptr[g + 1]; k++) {
+      int64_t h = r->candidate_idx[k];
+      if (4.0 * r->thickness[h] * r->thickness[h] < m && sg_near(r, p0, p1, g, h)) return 1;
+    }
+  }
+  if (!(r->max_depth >= r->min_thickness && r->max_depth + sqrt(most) >= r->min_enter)) {
+    return 0;
+  }
+  const mjData* d = r->d;
+  for (int i = 0; i < d->ncon; i++) {
+    const mjContact* c = d->contact + i;
+    double depth = c->includemargin - c->dist;
+    int g0 = c->geom[0], g1 = c->geom[1];
+    if (!(depth > r->floor) || c->exclude != 0 || g0 < 0 || g1 < 0) continue;
+    if (depth + sqrt(r->moved_sq[g0]) >= r->enter_depth[(int64_t)g0 * n + g1]
+        && sg_near(r, p0, p1, g0, g1)) return 1;
+    if (depth + sqrt(r->moved_sq[g1]) >= r->enter_depth[(int64_t)g1 * n + g0]
+        && sg_near(r, p0, p1, g1, g0)) return 1;
+  }
+  return 0;
+}
+
+static int sg_quick_test(sg_reader* r, const double* now, double time) {
   const double* before = r->prev_flat;
   int flags = 0;
   double sum = 0.0;
@@ -228,16 +340,7 @@ static int sg_quick_test(const sg_reader* r, const double* now, double time) {
       }
     }
   }
-  if (r->tunnels) {
-    double moved = 0.0;
-    const double* p1 = now + r->positions_at;
-    const double* p0 = before + r->positions_at;
-    for (int64_t i = 0; i < r->positions_length; i++) {
-      double step = p1[i] - p0[i];
-      moved += step * step * r->move_weight[i];
-    }
-    if (deep || !(moved <= 1.0)) flags |= SG_MOVED;
-  }
+  if (r->tunnels && sg_may_tunnel(r, now, before)) flags |= SG_MOVED;
   if (r->kinematics) {
     for (int64_t i = 0; i < r->nlin; i++) {
       double bound = r->kinematics_tol[i] + r->slack_scale * now[r->slack_at + i];
@@ -307,7 +410,15 @@ int sg_read(sg_reader* r, double* flat, int after_reset) {
     const mjContact* c = d->contact + i;
     double depth = c->includemargin - c->dist;
     if (i == 0 || depth > max_depth) max_depth = depth;
-    if (depth > r->floor && (!r->flex || (c->geom[0] >= 0 && c->geom[1] >= 0))) kept++;
+    if (depth > r->floor && (!r->flex || (c->geom[0] >= 0 && c->geom[1] >= 0))) {
+      if (kept < r->capacity) {
+        r->kept_depth[kept] = depth;
+        r->kept_geom[2 * kept] = c->geom[0];
+        r->kept_geom[2 * kept + 1] = c->geom[1];
+        r->kept_exclude[kept] = c->exclude;
+      }
+      kept++;
+    }
   }
   r->max_depth = max_depth;
   r->kept = kept;

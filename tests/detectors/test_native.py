@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from bench.robots import make_env
 from bench.robots.corpus import CorpusEnv
 from detectors import GuardConfig, PhysicsGuard
 from detectors.native import load
@@ -64,7 +65,9 @@ def _xml_env(tmp_path: Path, xml: str, frame_skip: int = 4) -> gym.Env:
 def _make(name: str, tmp_path: Path) -> gym.Env:
     if name == "gravcomp":
         return _xml_env(tmp_path, GRAVCOMP_XML)
-    if name == THINWALL_ID:
+    if name.startswith("scene/"):  # the robot corpus's own feature scenes (bench/robots)
+        return make_env(name)
+    if name.startswith("simguard/"):
         register_envs()
     return gym.make(name)
 
@@ -125,7 +128,11 @@ def _kick(data: Any, step: int) -> None:
         data.qpos[0] += 0.3  # a teleport
 
 
-@pytest.mark.parametrize("name", ["Hopper-v5", "Ant-v5", THINWALL_ID, "gravcomp"])
+# ThinWall, GatePush, mesh walls: the C tunnelling triggers and broad and narrow phases; the
+# servos and tendons scenes: contacts deep enough for the contact trigger on clean steps.
+@pytest.mark.parametrize("name", ["Hopper-v5", "Ant-v5", THINWALL_ID, "simguard/GatePush-v0",
+                                  "gravcomp", "scene/mesh_walls", "scene/position_servos",
+                                  "scene/tendons_equality"])
 def test_native_guard_decides_as_the_numpy_guard(name: str, tmp_path: Path) -> None:
     guards = [PhysicsGuard(_make(name, tmp_path), GuardConfig(native=n)) for n in (True, False)]
     assert guards[0]._reader._quick is not None  # the C quick test runs
