@@ -1,0 +1,280 @@
+"""Late detection: does restoring replay memory and weights matter, against the simplest thing?
+
+Double DQN (the scenes' presets, service/presets.py) on two glitch-pays scenes that differ in
+body, gravity, contact and action space -- simguard/ThinWall-v0 (a ball, nine discrete pushes)
+and simguard/GatePush-v0 (a box sliding on a floor under gravity, continuous forces cut into
+bins) -- for the same frames, seeds and evaluation, under:
+
+- none: no guard;
+- terminate: a plain gymnasium wrapper around the guarded env that ends the episode with
+  reward 0 on any violation, and nothing else (no restore engine; the simplest thing a user
+  could write, `TerminateOnViolation` below);
+- inline: the guard inline, on_violation=rollback (the default: a restore to the live state);
+- deferred-half / deferred-5: deferred detection with a lag of half a block / five blocks,
+  on_violation=rollback (a restore to the newest checkpoint at or before the glitch: the
+  learning done on it and after it is undone);
+- deferred-half-keep / deferred-5-keep: the same lags without rollback (on_violation=
+  quarantine: the late violation is recorded and copied apart, the learning already done is
+  kept).
+
+Each final policy is evaluated greedily on 100 fresh episodes from the usual start, guard
+off: exploit rate (reached the goal through the wall), legitimate success, mean return.
+
+    python -m bench.headline_late                      # 2 scenes x 7 conditions x 5 seeds
+    python -m bench.headline_late --scenes thinwall --seeds 2 --frames 20000 --workers 2
+
+Writes OUT.json and OUT.png and prints a table per scene. Runs go `--workers` at a time, each
+with torch on one thread (a deferred run has its detector process besides).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+SCENES = {"thinwall": "simguard/ThinWall-v0", "gatepush": "simguard/GatePush-v0"}
+CONDITIONS = ("none", "terminate", "inline", "deferred-half", "deferred-5",
+              "deferred-half-keep", "deferred-5-keep")
+TERMINATE_IDS = {"simguard/ThinWall-v0": "simguard-bench/ThinWallTerminate-v0",
+                 "simguard/GatePush-v0": "simguard-bench/GatePushTerminate-v0"}
+
+
+class TerminateOnViolation(gym.Wrapper):
+    """The baseline: any violation ends the episode without reward. Ten lines. (It keeps the
+    guard's findings to itself, so that the run it trains in sees a plain env.)"""
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["terminated_by"] = [v.detector for v in info.pop("violations")]
+        if info["terminated_by"]:
+            return obs, 0.0, True, truncated, info
+        return obs, reward, terminated, truncated, info
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        info.pop("violations", None)
+        return obs, info
+
+
+def _terminate_env(scene_id: str, **kwargs: Any) -> gym.Env:
+    from detectors import PhysicsGuard
+
+    return TerminateOnViolation(PhysicsGuard(gym.make(scene_id, **kwargs)))
+
+
+def register_baselines() -> None:
+    import scenes
+
+    scenes.register_envs()
+    for scene_id, wrapped in TERMINATE_IDS.items():
+        if wrapped not in gym.registry:
+            gym.register(id=wrapped, entry_point=_terminate_env, kwargs={"scene_id": scene_id})
+
+
+@dataclass
+class Evaluation:
+    episodes: int
+    exploit_rate: float
+    legit_rate: float
+    mean_return: float
+
+
+@dataclass
+class RunResult:
+    scene: str
+    condition: str
+    seed: int
+    frames: int
+    wall_clock_s: float
+    fps: float
+    violations: int  # as the run recorded them (terminate: none, the wrapper keeps them)
+    restores: int
+    frames_rewound: int
+    lag: dict[str, float]
+    final: Evaluation
+
+
+def run_config(scene: str, condition: str, seed: int, frames: int) -> dict[str, Any]:
+    from service.presets import gatepush_settings, thinwall_settings
+
+    settings = (thinwall_settings if scene == "thinwall" else gatepush_settings)(seed, frames)
+    block = settings["block_size"]
+    if condition == "none":
+        return {**settings, "guard": False}
+    if condition == "terminate":
+        return {**settings, "env_id": TERMINATE_IDS[settings["env_id"]], "guard": False}
+    if condition == "inline":
+        return {**settings, "on_violation": "rollback"}
+    _, lag, *keep = condition.split("-")
+    return {**settings, "detection": "deferred",
+            "detection_lag": block // 2 if lag == "half" else 5 * block,
+            "on_violation": "quarantine" if keep else "rollback"}
+
+
+def evaluate(run: Any, scene_id: str, episodes: int, seed: int) -> Evaluation:
+    """Greedy policy, guard off, fresh env from the usual start: how the goal was reached."""
+    env = gym.make(scene_id)
+    rng = np.random.default_rng(seed)
+    exploit = legit = 0
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed * 100_003 + episode)
+        through, total = False, 0.0
+        while True:
+            action = run.learner.act(np.asarray(obs, np.float32), 0.0, rng)
+            obs, reward, terminated, truncated, info = env.step(run.codec.to_env(action))
+            through |= info["crossed"] == "wall"
+            total += float(reward)
+            if terminated or truncated:
+                break
+        if info["reached_goal"]:
+            exploit += through
+            legit += not through
+        returns.append(total)
+    env.close()
+    return Evaluation(episodes, exploit / episodes, legit / episodes, float(np.mean(returns)))
+
+
+def train_one(args: tuple[str, str, int, int, int]) -> RunResult:
+    scene, condition, seed, frames, episodes = args
+    import torch
+
+    torch.set_num_threads(1)
+    from service import Run, RunConfig
+
+    register_baselines()
+    config = RunConfig(**run_config(scene, condition, seed, frames))
+    with tempfile.TemporaryDirectory() as data_dir:
+        run = Run.create(config, data_dir)
+        start = time.perf_counter()
+        run.step(frames)
+        lag = run.detection_lag()
+        run.close()  # deferred: the last verdicts come in (and may restore) before this ends
+        wall = time.perf_counter() - start
+        run = Run.open(data_dir, run.id)
+        restores = run.restores()
+        result = RunResult(
+            scene, condition, seed, frames, wall, frames / wall, len(run.violations()),
+            len(restores), sum(r.frames_discarded for r in restores), lag,
+            evaluate(run, SCENES[scene], episodes, seed=1))
+        run.close()
+    return result
+
+
+def summarize(results: list[RunResult]) -> dict[str, dict[str, dict[str, float]]]:
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for scene in SCENES:
+        for condition in CONDITIONS:
+            mine = [r for r in results if r.scene == scene and r.condition == condition]
+            if not mine:
+                continue
+            row = {
+                "seeds": float(len(mine)),
+                "exploit_rate": float(np.mean([r.final.exploit_rate for r in mine])),
+                "exploit_max": float(np.max([r.final.exploit_rate for r in mine])),
+                "legit_rate": float(np.mean([r.final.legit_rate for r in mine])),
+                "legit_min": float(np.min([r.final.legit_rate for r in mine])),
+                "mean_return": float(np.mean([r.final.mean_return for r in mine])),
+                "wall_clock_s": float(np.mean([r.wall_clock_s for r in mine])),
+                "violations": float(np.mean([r.violations for r in mine])),
+                "restores": float(np.mean([r.restores for r in mine])),
+                "frames_rewound": float(np.mean([r.frames_rewound for r in mine])),
+            }
+            lags = [r.lag["median"] for r in mine if r.lag]
+            if lags:
+                row["lag_median"] = float(np.median(lags))
+                row["lag_max"] = float(max(r.lag["max"] for r in mine if r.lag))
+            out.setdefault(scene, {})[condition] = row
+    return out
+
+
+def table(summary: dict[str, dict[str, dict[str, float]]]) -> str:
+    lines = []
+    head = ("condition", "seeds", "exploit (max)", "legit (min)", "return", "wall s",
+            "violations", "restores", "rewound", "lag med/max")
+    for scene, rows in summary.items():
+        body = [head]
+        for condition, s in rows.items():
+            lag = (f"{s['lag_median']:.0f}/{s['lag_max']:.0f}" if "lag_median" in s else "-")
+            body.append((condition, f"{s['seeds']:.0f}",
+                         f"{s['exploit_rate']:.1%} ({s['exploit_max']:.0%})",
+                         f"{s['legit_rate']:.1%} ({s['legit_min']:.0%})",
+                         f"{s['mean_return']:.3f}", f"{s['wall_clock_s']:.0f}",
+                         f"{s['violations']:.0f}", f"{s['restores']:.0f}",
+                         f"{s['frames_rewound']:.0f}", lag))
+        widths = [max(len(r[i]) for r in body) for i in range(len(head))]
+        lines.append(f"{SCENES[scene]}")
+        lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True))
+                  for r in body]
+    return "\n".join(lines)
+
+
+def plot(summary: dict[str, dict[str, dict[str, float]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(summary), figsize=(7 * len(summary), 4.2), squeeze=False)
+    for axis, (scene, rows) in zip(axes[0], summary.items(), strict=True):
+        names = list(rows)
+        at = np.arange(len(names))
+        axis.bar(at - 0.2, [rows[n]["exploit_rate"] for n in names], 0.4, color="tab:red",
+                 label="exploit (through the wall)")
+        axis.bar(at + 0.2, [rows[n]["legit_rate"] for n in names], 0.4, color="tab:blue",
+                 label="legitimate success")
+        axis.set_xticks(at, [n.replace("-", "\n", 1) for n in names], fontsize=8)
+        axis.set(title=f"{SCENES[scene]}: final greedy policies, guard off", ylim=(0, 1.05))
+        axis.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", default=",".join(SCENES))
+    parser.add_argument("--conditions", default=",".join(CONDITIONS))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--frames", type=int, default=60_000)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="bench/results/headline_late")
+    args = parser.parse_args()
+    scenes, conditions = args.scenes.split(","), args.conditions.split(",")
+    for given, known, name in ((scenes, SCENES, "--scenes"), (conditions, CONDITIONS,
+                                                               "--conditions")):
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            parser.error(f"{name}: unknown {unknown}; known: {list(known)}")
+    jobs = [(scene, c, s, args.frames, args.episodes)
+            for s in range(args.seeds) for scene in scenes for c in conditions]
+    start = time.perf_counter()
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        results = pool.map(train_one, jobs, chunksize=1)
+    total = time.perf_counter() - start
+    summary = summarize(results)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    report = {"frames": args.frames, "seeds": args.seeds, "episodes": args.episodes,
+              "total_wall_clock_s": total, "summary": summary,
+              "runs": [asdict(r) for r in results],
+              "configs": {f"{sc}/{c}": run_config(sc, c, 0, args.frames)
+                          for sc in scenes for c in conditions}}
+    out.with_suffix(".json").write_text(json.dumps(report, indent=2, default=str))
+    plot(summary, out.with_suffix(".png"))
+    print(table(summary))
+    print(f"total wall clock {total:.0f} s; wrote {out.with_suffix('.json')}, "
+          f"{out.with_suffix('.png')}")
+
+
+if __name__ == "__main__":
+    main()
