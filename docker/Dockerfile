@@ -4,7 +4,8 @@
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 \
-    SIMGUARD_HOST=0.0.0.0 SIMGUARD_PORT=8000 SIMGUARD_DATA_DIR=/data
+    SIMGUARD_HOST=0.0.0.0 SIMGUARD_PORT=8000 SIMGUARD_DATA_DIR=/data \
+    SIMGUARD_NATIVE_DIR=/opt/simguard/native
 
 RUN useradd --create-home --uid 10001 simguard \
     && mkdir -p /data && chown simguard:simguard /data
@@ -17,6 +18,11 @@ COPY detectors ./detectors
 COPY scenes ./scenes
 COPY service ./service
 RUN pip install .
+# The guard's C hot path (detectors/native), built here against the installed MuJoCo so that
+# the daemon's non-root user never compiles; the compiler leaves the image again.
+RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
+    && python -m detectors.native \
+    && apt-get purge -y gcc libc6-dev && apt-get autoremove -y && rm -rf /var/lib/apt/lists/*
 
 USER simguard
 VOLUME ["/data"]

@@ -5,8 +5,9 @@ numpy meter (detectors/substeps.py) makes two copies per substep and a dozen cal
 step, the snapshot read and the detectors' quick test (detectors/snapshot.py, guard.py) two
 dozen more; in C each is one call per env step. The C code is compiled on first use against the
 installed MuJoCo's own headers and library (so the MjData layout it reads is the one the
-bindings use), with the system C compiler, into a cache directory keyed by the source, the
-MuJoCo version and the compiler; nothing is compiled at import time. Where there is no
+bindings use), with the system C compiler, into a cache directory keyed by the source and the
+MuJoCo version and library; nothing is compiled at import time, and a build found there needs
+no compiler. Where there is no
 compiler, or MuJoCo lacks what the loop needs, `load()` returns the reason instead and the
 guard runs the numpy reference: same quantities and decisions, more microseconds.
 
@@ -191,18 +192,16 @@ def _build(compiler: str, library: Path, target: Path) -> None:
 @functools.cache
 def load() -> NativeLib | str:
     """The native hot path, or the reason there is none (the guard then runs numpy)."""
-    compiler = _compiler()
-    if compiler is None:
-        return "no C compiler (cc, gcc or $CC) to build detectors/native/hot_path.c"
     try:
         library = _mujoco_library()
-        version = subprocess.run([compiler, "--version"], capture_output=True, text=True,
-                                 check=False).stdout.splitlines()[:1]
         key = hashlib.sha256(b"\0".join(
             [_SOURCE.read_bytes(), mujoco.__version__.encode(), str(library).encode(),
-             sys.platform.encode(), *(v.encode() for v in version)])).hexdigest()[:16]
+             sys.platform.encode()])).hexdigest()[:16]
         target = cache_dir() / f"hot_path-{key}.so"
-        if not target.exists():
+        if not target.exists():  # a built one needs no compiler (a container's, say)
+            compiler = _compiler()
+            if compiler is None:
+                return "no C compiler (cc, gcc or $CC) to build detectors/native/hot_path.c"
             _build(compiler, library, target)
         lib = ctypes.CDLL(str(target))
         mj = ctypes.CDLL(str(library))

@@ -195,3 +195,22 @@ def test_without_a_compiler_the_guard_says_why_and_runs_numpy(
         monkeypatch.undo()
         load.cache_clear()  # the next guard loads the real build again
     assert not isinstance(load(), str)
+
+
+def test_a_built_hot_path_loads_without_a_compiler(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """As in the container: built at image build time, loaded where no compiler is."""
+    monkeypatch.setenv("SIMGUARD_NATIVE_DIR", str(tmp_path / "cache"))
+    load.cache_clear()
+    try:
+        built = load()
+        assert not isinstance(built, str), built
+        assert built.path.parent == tmp_path / "cache"
+        monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+        monkeypatch.setenv("PATH", str(tmp_path))
+        load.cache_clear()
+        again = load()
+        assert not isinstance(again, str) and again.path == built.path
+    finally:
+        monkeypatch.undo()
+        load.cache_clear()
