@@ -1,6 +1,7 @@
 """simguard.detectors: physics-plausibility checks for MuJoCo transitions.
 
-A library: numpy and MuJoCo only. `PhysicsGuard` wraps a gymnasium MuJoCo env and reports
+A library of numpy, MuJoCo and gymnasium (and, for its hot path, the system C compiler if
+there is one: detectors/native). `PhysicsGuard` wraps a gymnasium MuJoCo env and reports
 `Violation` records in `info["violations"]` after every step.
 """
 
