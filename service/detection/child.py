@@ -1,8 +1,9 @@
 """The detector process of deferred detection (`python -m service.detection.child FD`).
 
 FD is one end of a socket pair to the run (service/detection/process.py). The first message is
-the run's config as JSON; then batches `(epoch, [(frame, GuardRecord), ...])` until None. Each
-batch is answered with `("checked", (epoch, last frame, [LateFinding, ...]))`; a failure with
+(the run's config as JSON, whether actions are discrete); then batches `(epoch, records)`,
+the records packed as arrays (service/detection/records.py), until None. Each batch is
+answered with `("checked", (epoch, last frame, [LateFinding, ...]))`; a failure with
 `("error", message)` before exiting.
 """
 
@@ -12,12 +13,14 @@ import sys
 from multiprocessing.connection import Connection
 
 from service.config import RunConfig
+from service.detection import records
 from service.detection.process import DetectorFailed, LateFinding
 from service.envs import make_env
 
 
 def serve(conn: Connection) -> None:
-    config = RunConfig.model_validate_json(conn.recv())
+    config_json, discrete = conn.recv()
+    config = RunConfig.model_validate_json(config_json)
     env, guard = make_env(config.model_copy(update={"detection": "inline"}))
     try:
         if guard is None:
@@ -25,7 +28,8 @@ def serve(conn: Connection) -> None:
         checker = guard.checker()
         conn.send(("ready", None))
         while (message := conn.recv()) is not None:
-            epoch, batch = message
+            epoch, packed = message
+            batch = records.unpack(packed, discrete, "the run's hand-off")
             found = []
             for frame, record in batch:
                 violations = checker.check(record)

@@ -24,6 +24,7 @@ from typing import Any
 
 from detectors import GuardRecord, Violation
 from service.config import RunConfig
+from service.detection import records
 from service.errors import SimguardError
 
 # How long `drain` and back-pressure wait for one reply before checking the child is alive.
@@ -50,8 +51,11 @@ class DeferredDetector:
     `poll` for findings; `unchecked` are the records handed over or buffered and not yet
     cleared (a checkpoint stores them)."""
 
-    def __init__(self, config: RunConfig, lag: int) -> None:
+    def __init__(self, config: RunConfig, lag: int, obs_size: int, action_size: int,
+                 discrete: bool) -> None:
         self.lag = lag
+        # batches travel as plain arrays (records.pack): a tenth of pickling each record
+        self._sizes = (obs_size, action_size)
         # A fresh interpreter (`python -m service.detection.child`), not multiprocessing's
         # spawn: that would re-import the caller's main module, and a user's script with no
         # `if __name__ == "__main__"` guard would start a second run in the child.
@@ -63,7 +67,7 @@ class DeferredDetector:
         finally:
             theirs.close()
         self._conn = Connection(ours.detach())
-        self._conn.send(config.model_dump_json())
+        self._conn.send((config.model_dump_json(), discrete))
         self.epoch = 0
         self._buffer: list[tuple[int, GuardRecord]] = []
         # batches handed over and not yet answered, oldest first: (epoch, records)
@@ -153,7 +157,7 @@ class DeferredDetector:
             return
         batch, self._buffer = self._buffer, []
         try:
-            self._conn.send((self.epoch, batch))
+            self._conn.send((self.epoch, records.pack(batch, *self._sizes)))
         except (BrokenPipeError, OSError) as exc:
             raise self._failure("handing over frames", str(exc)) from exc
         self._in_flight.append((self.epoch, batch))
