@@ -73,8 +73,9 @@ class Run:
         self._violations: list[tuple[int, int, dict[str, Any], str]] = []
         self._quarantine: list[tuple[int, int, str, bytes]] = []
         # deferred detection: the detectors in their own process (service/detection)
-        self.detector = DeferredDetector(config, config.detection_lag) \
-            if config.detection == "deferred" else None
+        self.detector = DeferredDetector(
+            config, config.detection_lag, int(np.prod(obs_space.shape)), self.codec.dims,
+            self.codec.low is None) if config.detection == "deferred" else None
 
     # --- lifecycle ------------------------------------------------------------------------
 
