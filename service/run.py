@@ -26,7 +26,7 @@ from service.envs import make_env, physics_state, resolve_guard, set_physics_sta
 from service.errors import InvalidValue
 from service.learner import ActionCodec, Learner
 from service.learning_state import LearningState
-from service.records import Transition
+from service.records import RepairReport, Transition
 from service.replay import ReplayMemory
 from service.restore.apply import (
     RestoreReport,
@@ -39,7 +39,7 @@ from service.restore.inputs import read_inputs, stored_state
 from service.restore.plan import plan_restore
 from service.resume import resume
 from service.state import Counters, Generators
-from service.storage import Commit, Storage
+from service.storage import Commit, Drop, Storage
 from service.storage.retention import enforce_retention
 from service.torch_threads import DEFAULT_TORCH_THREADS, set_torch_threads
 from service.views import Progress, StoredViolation, read_restores, read_violations
@@ -72,6 +72,7 @@ class Run:
         self._metrics: list[tuple[int, int, float, int, float]] = []
         self._violations: list[tuple[int, int, dict[str, Any], str]] = []
         self._quarantine: list[tuple[int, int, str, bytes]] = []
+        self._episodes: list[tuple[int, int, int]] = []  # (episode, first frame, reset seed)
         # deferred detection: the detectors in their own process (service/detection)
         self.detector = DeferredDetector(
             config, config.detection_lag, int(np.prod(obs_space.shape)), self.codec.dims,
@@ -184,6 +185,7 @@ class Run:
 
     def _begin_episode(self) -> None:
         seed = self.state.begin_episode()
+        self._episodes.append((self.state.episode_id, self.state.frame, seed))
         if self.guard is not None:
             self.guard.frame = self.state.frame
         obs, info = self.env.reset(seed=seed)
@@ -361,8 +363,9 @@ class Run:
     def _checkpoint(self, reason: str) -> None:
         self.put_checkpoint(reason)
         self.storage.commit(Commit(self.frame, self.pending_reseed, self._metrics,
-                                   self._violations, self._quarantine))
-        self._metrics, self._violations, self._quarantine = [], [], []
+                                   self._violations, self._quarantine,
+                                   episodes=self._episodes))
+        self._metrics, self._violations, self._quarantine, self._episodes = [], [], [], []
         enforce_retention(self.storage, self.config.retention_bytes)
 
     def put_checkpoint(self, reason: str) -> None:
@@ -379,10 +382,14 @@ class Run:
                                     self.state.digest(cached=True), tensors, meta, reason)
 
     def take_buffers(self, before_frame: int) -> Commit:
-        """Buffered records for a restore's commit; metrics of discarded frames are dropped."""
+        """Buffered records for a restore's commit; metrics and episodes of discarded frames
+        are dropped (a restore to the live frame discards none: the episode that began at it
+        holds the dead end stored there)."""
+        live = before_frame >= self.frame
         out = Commit(self.frame, None, [m for m in self._metrics if m[0] <= before_frame],
-                     self._violations, self._quarantine)
-        self._metrics, self._violations, self._quarantine = [], [], []
+                     self._violations, self._quarantine,
+                     episodes=[e for e in self._episodes if live or e[1] < before_frame])
+        self._metrics, self._violations, self._quarantine, self._episodes = [], [], [], []
         return out
 
     def continue_episode(self, loaded: checkpoint.Loaded) -> None:
@@ -429,6 +436,81 @@ class Run:
                                 frame_before, self.frame, state.pending_reseed, reseed, t0)
         self.session_restores += 1
         return report
+
+    def commit_checkpoint(self, reason: str) -> None:
+        """Make the state now durable (a checkpoint committed with the buffered records)."""
+        self._checkpoint(reason)
+
+    def transition_at(self, frame: int) -> Transition | None:
+        """The stored transition of `frame`, from the replay memory or an evicted block."""
+        t = self._held_transition(frame)
+        if t is not None:
+            return t
+        for j in sorted(self.storage.blocks):
+            row = self.storage.blocks[j]
+            if row.frame_lo <= frame < row.frame_hi:
+                a = self.storage.read_block(j)
+                i = int(np.searchsorted(a["frame"], frame))
+                if i < len(a["frame"]) and int(a["frame"][i]) == frame:
+                    return Transition(a["obs"][i], a["action"][i], float(a["reward"][i]),
+                                      a["next_obs"][i], bool(a["terminated"][i]),
+                                      bool(a["truncated"][i]), frame, int(a["episode"][i]))
+        return None
+
+    def record_violations(self, frame: int, episode: int, violations: tuple[Violation, ...],
+                          action: str) -> None:
+        """Violations found outside the step loop (an audit), committed with the next
+        checkpoint or restore."""
+        self._violations += [(frame, episode, v.to_dict(), action) for v in violations]
+
+    def repair(self, glitches: dict[int, tuple[Violation, ...]]) -> RepairReport:
+        """Rewrite the glitched transitions the replay memory still holds (by frame) as dead
+        ends, keep the weights, and commit a `repair` checkpoint. The blocks holding them are
+        rewritten too (a later restore or reopen reads them); the checkpoints whose replay
+        memory held an original glitch no longer describe a state that existed, so they are
+        dropped (those at or before the first repaired frame stay)."""
+        held: dict[int, int] = {}
+        for frame in sorted(glitches):
+            seq = self.replay.first_seq_at_or_after(frame)
+            if seq is not None and seq < self.replay.added and \
+                    int(self.replay.export(seq, seq + 1)["frame"][0]) == frame:
+                held[frame] = seq
+        if not held:
+            return RepairReport((), tuple(sorted(glitches)), ())
+        for frame in held:
+            t = self._held_transition(frame)
+            assert t is not None
+            names = ",".join(v.detector for v in glitches[frame])
+            self._quarantine.append((frame, t.episode, f"audit repair {names}",
+                                     quarantine_blob(replace(t, violations=glitches[frame]))))
+            self.record_violations(frame, t.episode, glitches[frame], "audit repair")
+        # first the restore points whose replay memory held an original glitch (checkpoints
+        # ascend in `added`; the creation's holds nothing): a crash before the repair's commit
+        # leaves a newest checkpoint that reads no rewritten block
+        first_seq = min(held.values())
+        keep = max(f for f, c in self.storage.checkpoints.items() if c.added <= first_seq)
+        stale = tuple(sorted(f for f in self.storage.checkpoints if f > keep))
+        if stale:
+            self.storage.commit(Commit(self.frame, self.pending_reseed, drop=Drop(
+                checkpoints_after=keep, blocks_past_seq=self.replay.added,
+                weights=frozenset(), history_from_frame=self.frame + 1)))
+        self.state.repair_dead_ends(list(held.values()))
+        b, replay = self.config.block_size, self.replay
+        for j in sorted({seq // b + 1 for seq in held.values()}):
+            lo, hi = (j - 1) * b, j * b
+            if hi > replay.added:
+                continue  # not a block yet: the checkpoint's tail holds it
+            if replay.holds(lo, hi):
+                arrays = replay.export(lo, hi)
+            else:  # partly evicted: the stored block with its held rows rewritten
+                arrays = {k: v.copy() for k, v in self.storage.read_block(j).items()}
+                fresh = replay.export(replay.start, hi)
+                for k in arrays:
+                    arrays[k][replay.start - lo:] = fresh[k]
+            self.storage.put_block(j, arrays)
+        self._checkpoint("repair")
+        return RepairReport(tuple(sorted(held)), tuple(sorted(set(glitches) - set(held))),
+                            stale)
 
     def progress(self) -> Progress:
         r, c = self.replay, self.state.counters

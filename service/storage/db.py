@@ -41,6 +41,9 @@ CREATE TABLE IF NOT EXISTS metrics (
 CREATE TABLE IF NOT EXISTS quarantine (
     id INTEGER PRIMARY KEY AUTOINCREMENT, run_id TEXT NOT NULL, frame INTEGER NOT NULL,
     episode INTEGER NOT NULL, reason TEXT NOT NULL, restore_id INTEGER, data BLOB NOT NULL);
+CREATE TABLE IF NOT EXISTS episodes (
+    run_id TEXT NOT NULL, episode INTEGER NOT NULL, first_frame INTEGER NOT NULL,
+    seed INTEGER NOT NULL, PRIMARY KEY (run_id, episode));
 CREATE INDEX IF NOT EXISTS violations_run ON violations (run_id, frame);
 CREATE INDEX IF NOT EXISTS metrics_run ON metrics (run_id, frame);
 """

@@ -18,7 +18,7 @@ from service.storage.db import DB_NAME, connect
 
 MARKER = "deleting"
 RUN_TABLES = ("checkpoints", "blocks", "weights", "violations", "restores", "metrics",
-              "quarantine")
+              "quarantine", "episodes")
 
 
 def _dir_bytes(root: Path) -> int:

@@ -43,7 +43,9 @@ class Drop:
     checkpoints_after: int
     blocks_past_seq: int
     weights: frozenset[int]
-    history_from_frame: int  # metrics from here on are dropped, violations marked discarded
+    # metrics and episodes (by first frame) from here on are dropped, violations marked
+    # discarded
+    history_from_frame: int
 
 
 @dataclass
@@ -56,6 +58,8 @@ class Commit:
     restore: dict[str, Any] | None = None
     drop: Drop | None = None
     restore_violation: int | None = None  # index into violations of the restore's cause
+    # episodes begun: (episode id, first frame, env reset seed), what an audit re-simulates
+    episodes: Sequence[tuple[int, int, int]] = ()
     ids: dict[str, Any] = field(default_factory=dict)
 
 
@@ -260,6 +264,8 @@ class Storage:
             c.ids["quarantine"] = q_ids
             self.conn.executemany("INSERT INTO metrics VALUES (?,?,?,?,?,?)",
                                   [(run, *m) for m in c.metrics])
+            self.conn.executemany("INSERT OR REPLACE INTO episodes VALUES (?,?,?,?)",
+                                  [(run, *e) for e in c.episodes])
             q("UPDATE runs SET frame=?, pending_reseed=? WHERE id=?",
               (c.frame, c.pending_reseed, run))
             q("COMMIT")
@@ -296,6 +302,7 @@ class Storage:
         q("DELETE FROM checkpoints WHERE run_id=? AND frame>?", (run, d.checkpoints_after))
         q("DELETE FROM blocks WHERE run_id=? AND seq_hi>?", (run, d.blocks_past_seq))
         q("DELETE FROM metrics WHERE run_id=? AND frame>=?", (run, d.history_from_frame))
+        q("DELETE FROM episodes WHERE run_id=? AND first_frame>=?", (run, d.history_from_frame))
         for i in sorted(d.weights):
             q("DELETE FROM weights WHERE run_id=? AND idx=?", (run, i))
 
