@@ -369,6 +369,11 @@ class PhysicsGuard(gym.Wrapper):
             info["guard_record"] = GuardRecord(self.snapshot, None, obs, None)
         return obs, info
 
+    def resync(self) -> None:
+        """Take MjData as it is now (put there by mj_setState) as the state the next step is
+        compared with, as after a reset."""
+        self.snapshot = self._reader.read(self.frame, after_reset=True)
+
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self.meter.begin()
         obs, reward, terminated, truncated, info = self.env.step(action)

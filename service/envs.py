@@ -138,6 +138,17 @@ def make_env(config: RunConfig) -> tuple[gym.Env, PhysicsGuard | None]:
     return env, None
 
 
+def audit_env(config: RunConfig, profile: Profile | None,
+              detectors: tuple[str, ...]) -> PhysicsGuard:
+    """A run's env with the detectors an audit chooses (inline), whatever guard the run had:
+    the guard reads the physics and never changes it, so the steps are the run's."""
+    env = _raw_env(config)
+    if not is_mujoco(env):
+        env.close()
+        raise InvalidValue("env_id", config.env_id, "an audit re-simulates MuJoCo envs only")
+    return PhysicsGuard(env, GuardConfig(profile=profile, detectors=detectors, inline=True))
+
+
 def physics_state(env: gym.Env) -> np.ndarray:
     """MuJoCo's integration state (mj_getState) or an empty array for other envs."""
     if not is_mujoco(env):

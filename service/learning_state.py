@@ -114,6 +114,11 @@ class LearningState:
         self._episode.needs_reset = True
         return self._episode.episode_return, self._episode.length
 
+    def repair_dead_ends(self, seqs: list[int]) -> None:
+        """Glitched transitions still in the replay memory become dead ends (the weights,
+        counters and generators are kept)."""
+        self.replay.mark_dead_ends(seqs)
+
     # --- restore and reopen -----------------------------------------------------------------
 
     def apply_restore(self, plan: RestorePlan, blocks: Mapping[int, Arrays],

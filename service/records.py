@@ -36,3 +36,13 @@ class Transition:
     def is_finite(self) -> bool:
         return bool(np.isfinite(self.obs).all() and np.isfinite(self.next_obs).all()
                     and np.isfinite(self.reward))
+
+
+@dataclass(frozen=True)
+class RepairReport:
+    """What an audit's repair did: the frames rewritten as dead ends in the replay memory,
+    the glitched frames it no longer holds (left alone), and the checkpoints dropped."""
+
+    rewritten: tuple[int, ...]
+    not_held: tuple[int, ...]
+    checkpoints_dropped: tuple[int, ...]

@@ -164,6 +164,20 @@ class ReplayMemory:
             for k, v in self._data.items():
                 v[s0:s1] = arrays[k][off : off + s1 - s0]
 
+    def mark_dead_ends(self, seqs: list[int]) -> None:
+        """Rewrite held transitions as dead ends (reward 0, terminated, flagged): a glitch
+        found after it was stored (service/audit.py, repair). Their blocks' cached hashes go,
+        so the digest covers the rewritten rows."""
+        d, b = self._data, self.block_size
+        for seq in seqs:
+            if not self.holds(seq, seq + 1):
+                raise InvalidValue("seq", seq,
+                                   f"not held (memory holds [{self.start}, {self.added}))")
+            i = seq % self.capacity
+            d["reward"][i], d["terminated"][i] = 0.0, True
+            d["truncated"][i], d["flagged"][i] = False, True
+            self._block_hashes.pop(seq // b + 1, None)
+
     def set_extent(self, start: int, added: int) -> None:
         """Declare that slots now hold seq [start, added) (the caller has written them)."""
         if not 0 <= start <= added or added - start > self.capacity:
