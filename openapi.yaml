@@ -842,8 +842,403 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '304':
           description: not modified since the ETag given in If-None-Match
+  /api/v1/runs/{run_id}/audit:
+    post:
+      tags:
+      - audit
+      summary: Start Audit
+      description: 'Re-simulate the run''s stored history and check it with the current detectors (and
+
+        roll back or repair); answers at once with the job to poll. The run must have no worker
+
+        (stop it first).'
+      operationId: start_audit_api_v1_runs__run_id__audit_post
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/AuditRequest'
+      responses:
+        '202':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/AuditJobOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: the body is not sent as application/json
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/audits/{job_id}:
+    get:
+      tags:
+      - audit
+      summary: Get Audit
+      description: 'The job''s state, frames done of total, and once done the violations found, the
+
+        divergence (if any) and the whole result.'
+      operationId: get_audit_api_v1_runs__run_id__audits__job_id__get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          description: the run's id
+          title: Run Id
+        description: the run's id
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          minimum: 1
+          description: the audit job's id
+          title: Job Id
+        description: the audit job's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/AuditJobOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
 components:
   schemas:
+    AuditDivergence:
+      properties:
+        frame:
+          type: integer
+          title: Frame
+        field:
+          type: string
+          title: Field
+        stored:
+          title: Stored
+        resimulated:
+          title: Resimulated
+      type: object
+      required:
+      - frame
+      - field
+      - stored
+      - resimulated
+      title: AuditDivergence
+    AuditJobOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        run_id:
+          type: string
+          title: Run Id
+        state:
+          type: string
+          enum:
+          - running
+          - done
+          - failed
+          title: State
+        action:
+          type: string
+          title: Action
+        frames_done:
+          type: integer
+          title: Frames Done
+        frames_total:
+          type: integer
+          title: Frames Total
+        violations_found:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Violations Found
+          description: new violations, once done
+        divergence:
+          anyOf:
+          - $ref: '#/components/schemas/AuditDivergence'
+          - type: 'null'
+        started:
+          type: number
+          title: Started
+        finished:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Finished
+        result:
+          anyOf:
+          - $ref: '#/components/schemas/AuditResult'
+          - type: 'null'
+        error:
+          anyOf:
+          - $ref: '#/components/schemas/ErrorBody'
+          - type: 'null'
+      type: object
+      required:
+      - id
+      - run_id
+      - state
+      - action
+      - frames_done
+      - frames_total
+      - violations_found
+      - divergence
+      - started
+      - finished
+      - result
+      - error
+      title: AuditJobOut
+    AuditRequest:
+      properties:
+        from_frame:
+          type: integer
+          maximum: 9007199254740991.0
+          minimum: 0.0
+          title: From Frame
+          description: audit from this frame
+          default: 0
+        profile:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Profile
+          description: 'a detectors.Profile''s fields (default: the run''s)'
+        detectors:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Detectors
+          description: 'default: the run''s, else all'
+        action:
+          type: string
+          enum:
+          - none
+          - rollback
+          - repair
+          title: Action
+          description: 'rollback: exact restore before the first violation the run never saw; repair:
+            its glitched replay rows become dead ends, weights kept'
+          default: none
+      additionalProperties: false
+      type: object
+      title: AuditRequest
+      description: 'An audit''s options (service/audit_options.py: AuditOptions): `profile` inline only.'
+      examples:
+      - action: none
+      - action: rollback
+        detectors:
+        - tunnelling
+    AuditResult:
+      properties:
+        frames_stored:
+          type: integer
+          title: Frames Stored
+        frames_resimulated:
+          type: integer
+          title: Frames Resimulated
+        frames_skipped:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Frames Skipped
+        dead_ends:
+          type: integer
+          title: Dead Ends
+        checkpoints_verified:
+          type: integer
+          title: Checkpoints Verified
+        episodes:
+          type: integer
+          title: Episodes
+        divergence:
+          anyOf:
+          - $ref: '#/components/schemas/AuditDivergence'
+          - type: 'null'
+        violations:
+          items:
+            $ref: '#/components/schemas/AuditViolation'
+          type: array
+          title: Violations
+        new_violations:
+          type: integer
+          title: New Violations
+        first_new_frame:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: First New Frame
+        by_detector:
+          additionalProperties:
+            items:
+              type: integer
+            type: array
+          type: object
+          title: By Detector
+          description: new violations' frames by detector
+        detectors:
+          items:
+            type: string
+          type: array
+          title: Detectors
+        profile_source:
+          type: string
+          title: Profile Source
+        seconds:
+          type: number
+          title: Seconds
+        fps:
+          type: number
+          title: Fps
+        cannot:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Cannot
+        action:
+          type: string
+          title: Action
+        result:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Result
+          description: the rollback's restore or the repair
+      type: object
+      required:
+      - frames_stored
+      - frames_resimulated
+      - frames_skipped
+      - dead_ends
+      - checkpoints_verified
+      - episodes
+      - divergence
+      - violations
+      - new_violations
+      - first_new_frame
+      - by_detector
+      - detectors
+      - profile_source
+      - seconds
+      - fps
+      - cannot
+      - action
+      - result
+      title: AuditResult
+    AuditViolation:
+      properties:
+        frame:
+          type: integer
+          title: Frame
+        episode:
+          type: integer
+          title: Episode
+        detector:
+          type: string
+          title: Detector
+        severity:
+          type: number
+          title: Severity
+        message:
+          type: string
+          title: Message
+        seen:
+          type: boolean
+          title: Seen
+          description: the run has a record of it
+      type: object
+      required:
+      - frame
+      - episode
+      - detector
+      - severity
+      - message
+      - seen
+      title: AuditViolation
     CheckpointList:
       properties:
         run_id:

@@ -26,60 +26,33 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from detectors import DETECTOR_ORDER, Profile, Violation
+from service.audit_options import AuditOptions
 from service.config import RunConfig
 from service.envs import audit_env, physics_state, profile_in_use, set_physics_state
-from service.errors import InvalidValue
-from service.guard_profile import detector_selection, profile_fields, read_profile_file
+from service.guard_profile import read_profile_file
 from service.learner import ActionCodec
 from service.replay import Arrays
 from service.storage import Storage
 
-AuditAction = Literal["none", "rollback", "repair"]
 # checkpoints whose physics is the history's at their frame (a paper-mode `restore`
 # checkpoint holds the live env's state, not the restored frame's)
 VERIFIED_REASONS = ("block", "close", "repair")
 PROGRESS_EVERY = 500
 
 
-class AuditOptions(BaseModel):
-    """What an audit checks and what it does about it. `profile`: a detectors.Profile as a
-    dict, or a path to a profile JSON file (default: the run's profile, or the shipped one
-    when the run had no guard); `detectors`: a subset of detectors.DETECTOR_ORDER (default:
-    all); `from_frame`: audit the frames from here on."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    from_frame: int = Field(default=0, ge=0)
-    profile: dict[str, Any] | str | None = None
-    detectors: tuple[str, ...] | None = None
-    action: AuditAction = "none"
-
-    @field_validator("profile")
-    @classmethod
-    def _profile(cls, value: dict[str, Any] | str | None) -> dict[str, Any] | str | None:
-        if isinstance(value, dict):
-            return profile_fields(value, "profile")
-        if isinstance(value, str) and not value.strip():
-            raise InvalidValue("profile", value, "a path must not be empty")
-        return value
-
-    @field_validator("detectors")
-    @classmethod
-    def _detectors(cls, names: tuple[str, ...] | None) -> tuple[str, ...] | None:
-        return None if names is None else detector_selection(names, "detectors")
-
-    def chosen_profile(self, config: RunConfig) -> Profile | None:
-        if isinstance(self.profile, dict):
-            return Profile(**self.profile)
-        if isinstance(self.profile, str):
-            return Profile(**read_profile_file(self.profile, "profile"))
-        return profile_in_use(config)  # None: the guard's own default for the env
+def chosen_profile(options: AuditOptions, config: RunConfig) -> Profile | None:
+    """The profile an audit uses: the option's, else the run's (None: the guard's default
+    for the env, the shipped profile or the model's)."""
+    if isinstance(options.profile, dict):
+        return Profile(**options.profile)
+    if isinstance(options.profile, str):
+        return Profile(**read_profile_file(options.profile, "profile"))
+    return profile_in_use(config)
 
 
 @dataclass(frozen=True)
@@ -250,7 +223,7 @@ class _Walk:
                  report: AuditReport, progress: Callable[[int, int], None] | None) -> None:
         self.config, self.history, self.report = config, history, report
         self.detectors = options.detectors or config.guard_detectors or DETECTOR_ORDER
-        self.env = audit_env(config, options.chosen_profile(config), self.detectors)
+        self.env = audit_env(config, chosen_profile(options, config), self.detectors)
         self.codec = ActionCodec.for_space(self.env.action_space, config.action_bins)
         self.progress = progress
         self.synced = False
@@ -377,7 +350,7 @@ def audit(storage: Storage, config: RunConfig, options: AuditOptions,
     history = read_history(storage)
     stored = _count_stored(storage, options.from_frame)
     detectors = options.detectors or config.guard_detectors or DETECTOR_ORDER
-    profile = options.chosen_profile(config)
+    profile = chosen_profile(options, config)
     report = AuditReport(storage.run_id, config.env_id, tuple(detectors),
                          "option" if options.profile is not None else
                          (profile.source if profile is not None else "shipped or model"),
@@ -388,6 +361,9 @@ def audit(storage: Storage, config: RunConfig, options: AuditOptions,
                          "checkpoint's state can be re-simulated")
     walk = _Walk(config, options, history, report, progress)
     walk.total = stored
+    if options.profile is None:
+        report.profile_source = f"{walk.env.profile.source} (the run's)" \
+            if profile is not None else f"{walk.env.profile.source} (the run had no guard)"
     try:
         walk.run()
     finally:

@@ -17,7 +17,8 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from detectors import Violation
-from service.audit import AuditOptions, AuditReport, FoundViolation, audit
+from service.audit import AuditReport, FoundViolation, audit
+from service.audit_options import AuditOptions
 from service.errors import Conflict
 from service.records import Transition
 from service.run import Run

@@ -15,6 +15,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
+from service.audit_jobs import AuditJobs
 from service.config import RunConfig
 from service.daemon_offline import delete_offline, restore_offline
 from service.errors import Conflict
@@ -36,6 +37,7 @@ class Daemon:
         self.registry = Registry(self.data_dir)
         self.workers: dict[str, Handle] = {}
         self.busy: set[str] = set()  # runs opened outside a worker (an offline restore)
+        self.audits = AuditJobs(self)  # held in `busy` while they run
         self.lock = threading.RLock()
         self.stopping = threading.Event()
         self.ctx = mp.get_context("spawn")

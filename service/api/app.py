@@ -12,7 +12,7 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
-from service.api import errors, routes_ops, routes_records, routes_runs
+from service.api import errors, routes_audit, routes_ops, routes_records, routes_runs
 from service.api.body_limit import BodyLimit
 from service.api.content_type import RequireJson
 from service.api.run_view import RunViews
@@ -63,6 +63,7 @@ def create_app(settings: Settings, start_daemon: bool = True,
     app.include_router(routes_ops.router)
     app.include_router(routes_runs.router)
     app.include_router(routes_records.router)
+    app.include_router(routes_audit.router)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(RequireJson)  # outermost: refuses a non-JSON body before reading it
     app.mount("/static", StaticFiles(directory=DASHBOARD), name="static")

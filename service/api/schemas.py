@@ -209,3 +209,69 @@ class Info(BaseModel):
     auth_reads: bool
     max_concurrent_runs: int
     data_dir: str
+
+
+class AuditRequest(BaseModel):
+    """An audit's options (service/audit_options.py: AuditOptions): `profile` inline only."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={
+        "examples": [{"action": "none"}, {"detectors": ["tunnelling"], "action": "rollback"}]})
+    from_frame: int = Field(default=0, ge=0, le=MAX_INT, description="audit from this frame")
+    profile: dict[str, Any] | None = Field(
+        default=None, description="a detectors.Profile's fields (default: the run's)")
+    detectors: list[str] | None = Field(default=None, description="default: the run's, else all")
+    action: Literal["none", "rollback", "repair"] = Field(
+        default="none", description="rollback: exact restore before the first violation the "
+        "run never saw; repair: its glitched replay rows become dead ends, weights kept")
+
+
+class AuditViolation(BaseModel):
+    frame: int
+    episode: int
+    detector: str
+    severity: float
+    message: str
+    seen: bool = Field(description="the run has a record of it")
+
+
+class AuditDivergence(BaseModel):
+    frame: int
+    field: str
+    stored: Any
+    resimulated: Any
+
+
+class AuditResult(BaseModel):
+    frames_stored: int
+    frames_resimulated: int
+    frames_skipped: dict[str, int]
+    dead_ends: int
+    checkpoints_verified: int
+    episodes: int
+    divergence: AuditDivergence | None
+    violations: list[AuditViolation]
+    new_violations: int
+    first_new_frame: int | None
+    by_detector: dict[str, list[int]] = Field(description="new violations' frames by detector")
+    detectors: list[str]
+    profile_source: str
+    seconds: float
+    fps: float
+    cannot: str | None
+    action: str
+    result: dict[str, Any] | None = Field(description="the rollback's restore or the repair")
+
+
+class AuditJobOut(BaseModel):
+    id: int
+    run_id: str
+    state: Literal["running", "done", "failed"]
+    action: str
+    frames_done: int
+    frames_total: int
+    violations_found: int | None = Field(description="new violations, once done")
+    divergence: AuditDivergence | None
+    started: float
+    finished: float | None
+    result: AuditResult | None
+    error: ErrorBody | None

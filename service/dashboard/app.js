@@ -7,7 +7,7 @@ const $ = (id) => document.getElementById(id);
 const state = {
   info: null, runs: [], selected: null, run: null,
   points: [], since: -1, violations: [], sinceId: 0, checkpoints: [], restores: [],
-  restoreCount: -1, checkpointKey: "", picked: null,
+  restoreCount: -1, checkpointKey: "", picked: null, audit: null,
 };
 
 function headers(extra) {
@@ -57,7 +57,7 @@ function select(id) {
   if (id === state.selected) return;
   Object.assign(state, { selected: id, run: null, points: [], since: -1, violations: [],
     sinceId: 0, checkpoints: [], restores: [], restoreCount: -1, checkpointKey: "",
-    picked: null });
+    picked: null, audit: null });
   Charts.setRange(null);
   $("evidence").textContent = "click a violation for its evidence";
   renderList();
@@ -89,6 +89,8 @@ function renderRun() {
   $("btn-pause").disabled = r.state !== "running";
   $("btn-resume").disabled = !["paused", "stopped", "failed"].includes(r.state);
   $("btn-stop").disabled = !["pending", "running", "paused"].includes(r.state);
+  $("btn-audit").disabled = ["pending", "running", "paused"].includes(r.state) ||
+    (state.audit != null && state.audit.state === "running");
   draw();
 }
 
@@ -156,6 +158,76 @@ function renderTables() {
     ? `newest ${shown.length} of ${int(state.restores.length)}` : "";
 }
 
+// The frames of the violations in the run's surviving history (a restore that discarded
+// history took its violations with it) and those the newest audit found that the run never saw.
+function violationFrames() {
+  const discarded = new Map(state.restores.map((r) => [r.id, r.frames_discarded > 0]));
+  const frames = state.violations.filter((v) => v.restore_id == null || !discarded.get(v.restore_id))
+    .map((v) => v.frame);
+  const a = state.audit && state.audit.result;
+  if (a) frames.push(...a.violations.filter((v) => !v.seen).map((v) => v.frame));
+  return frames.sort((x, y) => x - y);
+}
+
+// Each checkpoint against the violations: a person picks one that predates the glitch.
+function renderCheckpoints() {
+  const frames = violationFrames();
+  $("checkpoints").tBodies[0].innerHTML = state.checkpoints.slice().reverse().map((c) => {
+    const before = frames.filter((f) => f < c.frame).length;
+    const after = frames.length - before;
+    const rel = before === 0
+      ? (after ? `before every violation (first at ${int(frames[0])})` : "no violation known")
+      : `after ${int(before)} violations (first at ${int(frames[0])}), ${int(after)} after it`;
+    return `<tr data-frame="${c.frame}" class="${before === 0 ? "clean" : ""}">` +
+      `<td>${int(c.frame)}</td><td>${esc(c.reason)}</td><td>${esc(rel)}</td></tr>`;
+  }).join("");
+}
+
+function renderAudit() {
+  const j = state.audit;
+  if (!j) { $("audit-result").textContent = ""; return; }
+  if (j.state === "running") {
+    $("audit-result").textContent = `audit ${j.id}: ${int(j.frames_done)} / ${int(j.frames_total)} frames`;
+    return;
+  }
+  if (j.state === "failed") {
+    $("audit-result").textContent = `audit ${j.id} failed: ${j.error ? j.error.message : "?"}`;
+    return;
+  }
+  const r = j.result;
+  const d = r.divergence;
+  const by = Object.entries(r.by_detector).map(([k, f]) => `${k} ${f.length} (first ${int(f[0])})`);
+  $("audit-result").textContent = `audit ${j.id}: ${int(r.frames_resimulated)} of ` +
+    `${int(r.frames_stored)} frames re-simulated, ` +
+    (d ? `DIVERGED at frame ${int(d.frame)} (${d.field}); ` : "bit-identical; ") +
+    `new violations: ${by.join(", ") || "none"}` + (r.cannot ? `; ${r.cannot}` : "");
+}
+
+async function followAudit(runId, jobId) {
+  while (state.selected === runId) {
+    const job = await api(`/runs/${encodeURIComponent(runId)}/audits/${jobId}`);
+    if (state.selected !== runId) return;
+    state.audit = job;
+    renderAudit();
+    renderCheckpoints();
+    if (job.state !== "running") return;
+    await new Promise((ok) => setTimeout(ok, 500));
+  }
+}
+
+async function startAudit() {
+  const runId = state.selected;
+  $("action-msg").textContent = "…";
+  try {
+    const job = await api(`/runs/${encodeURIComponent(runId)}/audit`, { method: "POST",
+      body: "{}", headers: { "Content-Type": "application/json" } });
+    $("action-msg").textContent = `audit ${job.id} started`;
+    await followAudit(runId, job.id);
+  } catch (e) {
+    $("action-msg").textContent = `audit failed (${e.status || "?"}): ${e.message}`;
+  }
+}
+
 let inflight = null;
 
 function pollRun() {
@@ -199,6 +271,7 @@ async function pollRunOnce() {
   }
   renderRun();
   renderTables();
+  renderCheckpoints();
 }
 
 async function poll() {
@@ -261,6 +334,15 @@ async function init() {
   $("btn-pause").addEventListener("click", () => act("pause"));
   $("btn-resume").addEventListener("click", () => act("resume"));
   $("btn-stop").addEventListener("click", () => act("stop"));
+  $("btn-audit").addEventListener("click", startAudit);
+  $("checkpoints").addEventListener("click", (ev) => {
+    const tr = ev.target.closest("tr[data-frame]");
+    if (!tr) return;
+    state.picked = parseInt(tr.dataset.frame, 10);
+    $("restore-frame").value = tr.dataset.frame;
+    $("restore-mode").value = "exact";
+    draw();
+  });
   $("btn-restore").addEventListener("click", () => {
     const frame = parseInt($("restore-frame").value, 10);
     if (!Number.isInteger(frame) || frame < 0) {

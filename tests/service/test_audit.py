@@ -18,8 +18,9 @@ import torch
 
 import scenes
 from service import Run
-from service.audit import AuditOptions, audit
+from service.audit import audit
 from service.audit_act import audit_and_act
+from service.audit_options import AuditOptions
 from service.errors import Conflict
 from service.learner import ActionCodec
 from service.presets import preset_config
