@@ -31,10 +31,10 @@ from service.storage import Commit
 THINWALL = "simguard/ThinWall-v0"
 
 
-def _config(env_id: str, **overrides: Any) -> Any:
+def _config(env_id: str, seed: int = 5, **overrides: Any) -> Any:
     small = {"replay_capacity": 1_000, "block_size": 250, "learning_starts": 200,
              "train_every": 4, "hidden_sizes": (32, 32)}
-    return preset_config(env_id, seed=5, **{**small, **overrides})
+    return preset_config(env_id, seed=seed, **{**small, **overrides})
 
 
 def _train_with_restores(run: Run, data_dir: Path, frames: int) -> Run:
@@ -235,3 +235,25 @@ def test_options_name_field_and_value() -> None:
         AuditOptions(profile={"bogus": 1})
     with pytest.raises(ValueError, match="from_frame"):
         AuditOptions(from_frame=-1)
+
+
+def test_deferred_detection_dead_ends_are_recognised(tmp_path: Path) -> None:
+    """Late violations restore to a checkpoint and store the glitch's copy as a dead end in
+    the restored frame: the audit skips those copies (it says so) and finds nothing new."""
+    cfg = _config(THINWALL, seed=2, replay_capacity=2_000, detection="deferred",
+                  detection_lag=100)
+    run = Run.create(cfg, tmp_path / "data")
+    try:
+        run.step(3_000)
+        run.commit_checkpoint("close")
+        late = [r for r in run.restores() if r.reason == "late violation"]
+        assert any(r.frames_discarded > 0 for r in late)
+        report = audit(run.storage, run.config, AuditOptions())
+        assert report.divergence is None
+        assert report.dead_ends >= 1
+        assert set(report.frames_skipped) <= {"dead end copied from discarded history"}
+        assert report.frames_resimulated + sum(report.frames_skipped.values()) \
+            == report.frames_stored
+        assert report.new_violations == []  # the glitches went with their history
+    finally:
+        run.close()
