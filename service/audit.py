@@ -82,7 +82,7 @@ class AuditReport:
     detectors: tuple[str, ...]
     profile_source: str
     from_frame: int
-    frames_stored: int  # surviving transitions at or after from_frame (walked so far)
+    frames_stored: int  # surviving transitions at or after from_frame
     frames_resimulated: int = 0
     frames_skipped: dict[str, int] = field(default_factory=dict)  # reason -> frames
     dead_ends: int = 0  # made up by the run in place of a glitch, checked on their obs
@@ -283,11 +283,13 @@ class _Walk:
             frames = chunk["frame"]
             lo = int(np.searchsorted(frames, r.from_frame))
             r.frames_stored += len(frames) - lo
+            if r.divergence is not None:
+                continue  # counted, not claimed
             for i in range(lo, len(frames)):
                 self.step_one(chunk, i)
                 done += 1
                 if r.divergence is not None:
-                    return
+                    break
                 if self.progress is not None and done % PROGRESS_EVERY == 0:
                     self.progress(done, max(self.total, done))
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from detectors import Violation
 from service.audit import AuditReport, FoundViolation, audit
 from service.audit_options import AuditOptions
-from service.errors import Conflict
+from service.errors import Conflict, InvalidFrame
 from service.records import Transition
 from service.run import Run
 from service.torch_threads import DEFAULT_TORCH_THREADS
@@ -37,6 +37,11 @@ def rollback(run: Run, report: AuditReport) -> dict[str, object] | None:
     first = report.first_new_frame
     if first is None:
         return None
+    if first < run.oldest_restorable_frame():  # before anything is recorded
+        raise InvalidFrame(first, f"is the first violation the run never saw, older than "
+                                  f"Storage retains; the oldest restorable frame is "
+                                  f"{run.oldest_restorable_frame()}",
+                           oldest=run.oldest_restorable_frame(), newest=run.frame)
     glitches = _violations(report.new_violations)
     pending: list[Transition] = []
     for frame in [*[f for f in glitches if f != first], first]:
