@@ -208,7 +208,7 @@ def test_altered_observation_is_a_divergence_at_its_frame(tmp_path: Path) -> Non
         assert (report.divergence.frame, report.divergence.field) == (frame, "obs")
         assert report.divergence.stored != report.divergence.resimulated
         assert report.frames_stored == 1_500  # all counted, not all claimed
-        assert report.frames_resimulated < frame
+        assert report.frames_resimulated == frame  # every frame before it, none after
         with pytest.raises(Conflict, match="diverged at frame"):
             audit_and_act(run, AuditOptions(action="rollback"))
     finally:
