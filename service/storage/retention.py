@@ -32,6 +32,9 @@ def enforce_retention(st: Storage, budget: int) -> None:
         q("DELETE FROM blocks WHERE run_id=? AND seq_hi<=?", (run, needed_lo))
         for w in weights:
             q("DELETE FROM weights WHERE run_id=? AND idx=?", (run, w.idx))
+        kept = [b.frame_lo for b in st.blocks.values() if b.idx not in gone]
+        if kept:  # an episode whose beginning is gone can no longer be re-simulated
+            q("DELETE FROM episodes WHERE run_id=? AND first_frame<?", (run, min(kept)))
         q("COMMIT")
     except BaseException:
         q("ROLLBACK")

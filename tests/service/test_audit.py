@@ -258,3 +258,18 @@ def test_deferred_detection_dead_ends_are_recognised(tmp_path: Path) -> None:
         assert report.new_violations == []  # the glitches went with their history
     finally:
         run.close()
+
+
+def test_retention_keeps_the_seeds_the_stored_history_needs(tmp_path: Path) -> None:
+    run = _unguarded_thinwall(tmp_path, frames=3_000, retention_bytes=1 << 18)
+    try:
+        st = run.storage
+        assert min(st.checkpoints) > 0, "the budget should have dropped old checkpoints"
+        oldest = min(b.frame_lo for b in st.blocks.values())
+        firsts = [f for (f,) in st.conn.execute(
+            "SELECT first_frame FROM episodes WHERE run_id=?", (run.id,))]
+        assert firsts and min(firsts) >= oldest
+        report = audit(st, run.config, AuditOptions())
+        assert report.divergence is None and report.episodes >= 2
+    finally:
+        run.close()
