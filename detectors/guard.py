@@ -375,9 +375,16 @@ class PhysicsGuard(gym.Wrapper):
         self.snapshot = self._reader.read(self.frame, after_reset=True)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        self.meter.begin()
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self.meter.finish()
+        fused = self._reader.closes_meter  # the native read closes the metered step
+        if not fused:
+            self.meter.begin()
+        try:
+            obs, reward, terminated, truncated, info = self.env.step(action)
+        except BaseException:
+            self.meter.begin()  # whatever ran of this step must not count toward the next
+            raise
+        if not fused:
+            self.meter.finish()
         if not self.guard_config.inline:
             self.snapshot = self._reader.read(self.frame)
             self.frame += 1

@@ -241,6 +241,7 @@ class SnapshotReader:
         pose = self._scratch if self._scratch is not None else data
         self._pose_qpos = pose.qpos
         nlin = linear_coordinates(model)[0].size
+        self._meter = meter
         if meter is not None and meter.installed:
             metered = meter.out
         else:  # nothing metered: work unknown, no displacement judged
@@ -275,11 +276,13 @@ class SnapshotReader:
         found = load() if native else "native=False"
         self._native: NativeLib | None = None if isinstance(found, str) else found
         self.backend = "numpy" if self._native is None else "native"
+        # the native reader closes the native meter's env steps itself (SubstepMeter.finish)
         self.native_reason = found if isinstance(found, str) else ""
         self._struct: ReaderStruct | None = None
         self._quick: QuickTest | None = None
         if self._native is not None:
             self._struct = self._native_struct()
+        self.closes_meter = bool(self._struct is not None and self._struct.meter)
 
     def _native_struct(self) -> ReaderStruct:
         model, data = self._model, self._data
@@ -292,9 +295,11 @@ class SnapshotReader:
         self._pool_row = _POOL_ROWS  # the first read allocates
         self._pool_base = 0
         self._last_flat: NDArray[np.float64] | None = None
+        meter = self._meter
         struct = ReaderStruct(
             m=model._address, d=data._address,
             pose=self._scratch._address if self._scratch is not None else 0,
+            meter=meter.native_struct_address if meter is not None and meter.installed else 0,
             nparts=len(self._parts), part_address=self._part_address.ctypes.data,
             part_length=self._part_length.ctypes.data, size=self._size,
             mocap=int(self._mocap), flex=int(self._flex), floor=self.contact_floor)

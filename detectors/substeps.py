@@ -213,6 +213,12 @@ class SubstepMeter:
         self.reason = ""
         return True
 
+    @property
+    def native_struct_address(self) -> int:
+        """The C meter's address for a native reader to close its steps (0: numpy meter);
+        then `begin` and `finish` are the reader's job, but for a step that raised."""
+        return self._struct_address if self._struct is not None else 0
+
     def begin(self) -> None:
         """Start metering a new env step (the next simulate call opens it)."""
         self._substeps = 0

@@ -77,6 +77,7 @@ class ReaderStruct(ctypes.Structure):
         ("m", ctypes.c_void_p),
         ("d", ctypes.c_void_p),
         ("pose", ctypes.c_void_p),
+        ("meter", ctypes.c_void_p),
         ("nparts", ctypes.c_int64),
         ("part_address", ctypes.c_void_p),
         ("part_length", ctypes.c_void_p),

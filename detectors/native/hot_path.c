@@ -167,6 +167,7 @@ typedef struct {
   const mjModel* m;
   mjData* d;
   mjData* pose;                 /* private MjData for end-of-step poses, or NULL */
+  sg_meter* meter;              /* the substep meter stepping d, or NULL */
   int64_t nparts;
   const int64_t* part_address;  /* where each part of the flat snapshot is read from */
   const int64_t* part_length;
@@ -381,12 +382,20 @@ static int sg_quick_test(sg_reader* r, const double* now, double time) {
   return flags;
 }
 
-/* Fills `flat` (r->size doubles) from MjData, with MuJoCo's energies and the end-of-step
-   poses computed first; then, if the quick test is on and there was a previous read, tests
+/* Closes the meter's env step (SubstepMeter.finish), then fills `flat` (r->size doubles)
+   from MjData, with MuJoCo's energies and the end-of-step poses computed first; then, if the quick test is on and there was a previous read, tests
    it against that one. Returns the failed tests' bits (sg_read's enum), 0 when clean. */
 int sg_read(sg_reader* r, double* flat, int after_reset) {
   const mjModel* m = r->m;
   mjData* d = r->d;
+  if (r->meter != NULL) {  /* SubstepMeter.finish: close the env step being read */
+    sg_meter* s = r->meter;
+    if (s->substeps == 0) {  /* no metered substep: work unknown, no displacement judged */
+      s->out[0] = s->out[1] = NAN;
+      memset(s->out + 2, 0, sizeof(double) * 2 * s->nlin);
+    }
+    s->substeps = 0;
+  }
   mj_energyPos(m, d);
   mj_energyVel(m, d);
   if (r->pose != NULL) {
