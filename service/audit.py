@@ -35,7 +35,7 @@ from service.audit_options import AuditOptions
 from service.config import RunConfig
 from service.envs import audit_env, physics_state, profile_in_use, set_physics_state
 from service.guard_profile import read_profile_file
-from service.learner import ActionCodec
+from service.learner import ActionCodec, env_action_map
 from service.replay import Arrays
 from service.storage import Storage
 
@@ -224,7 +224,8 @@ class _Walk:
         self.config, self.history, self.report = config, history, report
         self.detectors = options.detectors or config.guard_detectors or DETECTOR_ORDER
         self.env = audit_env(config, chosen_profile(options, config), self.detectors)
-        self.codec = ActionCodec.for_space(self.env.action_space, config.action_bins)
+        self.to_env = env_action_map(config.algo, ActionCodec.for_space(
+            self.env.action_space, config.action_bins))
         self.progress = progress
         self.synced = False
         self.obs: np.ndarray | None = None  # the env's observation now (float32, as stored)
@@ -317,7 +318,7 @@ class _Walk:
             return
         self.env.frame = frame
         action = a["action"][i]
-        next_obs, reward, terminated, truncated, info = self.env.step(self.codec.to_env(action))
+        next_obs, reward, terminated, truncated, info = self.env.step(self.to_env(action))
         next32 = np.asarray(next_obs, np.float32)
         if not _same(next32, a["next_obs"][i]):
             self.diverge(frame, "next_obs", a["next_obs"][i], next32)

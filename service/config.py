@@ -17,7 +17,9 @@ from service.guard_profile import (
     profile_fields,
 )
 
-Algo = Literal["dqn", "double_dqn", "dueling_dqn"]
+Algo = Literal["dqn", "double_dqn", "dueling_dqn", "sac", "td3"]
+DQN_FAMILY = ("dqn", "double_dqn", "dueling_dqn")
+ACTOR_CRITIC = ("sac", "td3")
 Loss = Literal["huber", "mse"]
 OnViolation = Literal["rollback", "quarantine", "alert"]
 RestoreMode = Literal["exact", "paper"]
@@ -62,6 +64,23 @@ class RunConfig(BaseModel):
     epsilon_decay_frames: int = Field(default=10_000, ge=1)
     max_grad_norm: float | None = Field(default=10.0, gt=0.0)
     action_bins: int = Field(default=5, ge=2, le=255)
+    # the DQN family: factorised Gaussian noisy layers (Fortunato et al. 2018) in the Q-network
+    noisy: bool = False
+    noisy_sigma0: float = Field(default=0.5, gt=0.0)
+    # every learner: prioritized experience replay (Schaul et al. 2016; service/priorities.py)
+    prioritized: bool = False
+    per_alpha: float = Field(default=0.6, ge=0.0, le=1.0)
+    per_beta: float = Field(default=0.4, ge=0.0, le=1.0)  # annealed to 1 over per_beta_frames
+    per_beta_frames: int = Field(default=100_000, ge=1)
+    per_eps: float = Field(default=1e-6, gt=0.0)
+    # SAC and TD3 (Box actions): soft target updates; SAC's entropy coefficient (None: tuned
+    # automatically towards -dims, starting at 1 as in SB3), TD3's noises and policy delay
+    tau: float = Field(default=0.005, gt=0.0, le=1.0)
+    ent_coef: float | None = Field(default=None, gt=0.0)
+    action_noise: float = Field(default=0.1, ge=0.0)
+    target_noise: float = Field(default=0.2, ge=0.0)
+    noise_clip: float = Field(default=0.5, ge=0.0)
+    policy_delay: int = Field(default=2, ge=1)
     guard: bool | None = None
     guard_profile: dict[str, Any] | str | None = None
     guard_detectors: tuple[str, ...] | None = None
@@ -149,6 +168,9 @@ class RunConfig(BaseModel):
             raise ValueError(
                 f"replay_capacity={self.replay_capacity} must hold at least two blocks "
                 f"(block_size={self.block_size})")
+        if self.noisy and self.algo not in DQN_FAMILY:
+            raise InvalidValue("noisy", self.noisy,
+                               f"noisy layers are a DQN-family option, algo={self.algo!r}")
         if self.epsilon_end > self.epsilon_start:
             raise ValueError(
                 f"epsilon_end={self.epsilon_end} must not exceed "

@@ -15,10 +15,11 @@ import torch
 
 from service import checkpoint
 from service.config import RunConfig
-from service.learner import ActionCodec, Learner
+from service.learner import ActionCodec, make_learner
+from service.priorities import SumTree
 from service.replay import Arrays, ReplayMemory
 from service.restore.plan import RestorePlan
-from service.state import Counters, Generators, digest
+from service.state import LATEST_DIGEST, Counters, Generators, digest
 
 
 class LearningState:
@@ -26,9 +27,12 @@ class LearningState:
                  codec: ActionCodec) -> None:
         self._block_size = config.block_size
         self.gens = Generators(config.seed)
-        self.learner = Learner(config, int(np.prod(obs_shape)), codec, self.gens.torch)
+        self.learner = make_learner(config, int(np.prod(obs_shape)), codec, self.gens.torch)
+        tree = SumTree(config.replay_capacity, config.per_alpha, config.per_beta,
+                       config.per_beta_frames, config.per_eps) if config.prioritized else None
         self.replay = ReplayMemory(config.replay_capacity, tuple(obs_shape), codec.dims,
-                                   config.block_size)
+                                   config.block_size, self.learner.action_dtype, tree)
+        self._digest_version = LATEST_DIGEST  # a reopened run keeps its checkpoints' version
         self._counters = Counters()
         self._episode = checkpoint.EpisodeState()
         self._pending_reseed: int | None = None
@@ -71,13 +75,14 @@ class LearningState:
         return self._pending_reseed
 
     def digest(self, cached: bool = False) -> str:
-        return digest(self.learner, self._counters, self.gens, self.replay, cached=cached)
+        return digest(self.learner, self._counters, self.gens, self.replay, cached=cached,
+                      version=self._digest_version)
 
     def capture(self, physics: np.ndarray, obs: np.ndarray | None
                 ) -> tuple[dict[str, torch.Tensor], dict[str, object]]:
         """A checkpoint's tensors and metadata (service/checkpoint.py lists them)."""
         return checkpoint.capture(self.learner, self._counters, self.gens, self.replay,
-                                  self._episode, physics, obs)
+                                  self._episode, physics, obs, self._digest_version)
 
     # --- the step loop ----------------------------------------------------------------------
 
@@ -146,6 +151,8 @@ class LearningState:
         if weights is not None:
             self.learner.load_policy(weights)
         replay.set_extent(plan.replay_lo, plan.replay_hi)
+        if loaded is not None and loaded.priorities is not None:
+            replay.load_priorities(*loaded.priorities)
         self._counters.frame = plan.frame_after
         if loaded is not None and not new_episode:
             # the checkpoint's episode goes on (the caller puts the env back), if it can
@@ -174,6 +181,9 @@ class LearningState:
             self.replay.write(lo, {k: v[lo - (j - 1) * b:] for k, v in arrays.items()})
         self.replay.write(loaded.tail_lo, loaded.tail)
         self.replay.set_extent(start, added)
+        if loaded.priorities is not None:
+            self.replay.load_priorities(*loaded.priorities)
+        self._digest_version = loaded.digest_version
         self._counters = loaded.counters
         self._episode = loaded.episode
         self._episode.needs_reset = True

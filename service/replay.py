@@ -5,6 +5,12 @@ to its frame unless transitions were quarantined) and lives in slot `seq % capac
 memory holds the contiguous seq range [start, added). Adding and sampling touch O(1) and
 O(batch) slots; moving the write position back (exact restore) is O(1) plus the slots that were
 overwritten since, which the caller reloads from Storage blocks.
+
+`action` is int64 indices per dimension (the DQN family) or float32 in [-1, 1] (SAC, TD3):
+the learner says which. With prioritized replay (service/priorities.py) every slot also has a
+priority: a written slot (added, or put back from a block or a tail) gets the largest
+priority so far, a slot outside the extent 0; an exact restore then loads the checkpoint's
+priorities over them (load_priorities).
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from service.errors import InvalidValue
+from service.priorities import SumTree
 from service.records import Transition
 
 # Field order is part of the digest's canonical encoding and of the block file format.
@@ -30,15 +37,18 @@ Arrays = dict[str, NDArray[np.generic]]
 
 class Batch(NamedTuple):
     obs: NDArray[np.float32]
-    action: NDArray[np.int64]
+    action: NDArray[np.int64] | NDArray[np.float32]
     reward: NDArray[np.float32]
     next_obs: NDArray[np.float32]
     terminated: NDArray[np.bool_]
+    weights: NDArray[np.float32] | None = None  # importance weights (prioritized replay)
+    slots: NDArray[np.int64] | None = None  # where the samples live (prioritized replay)
 
 
 class ReplayMemory:
     def __init__(self, capacity: int, obs_shape: tuple[int, ...], action_dims: int,
-                 block_size: int) -> None:
+                 block_size: int, action_dtype: type[np.generic] = np.int64,
+                 priorities: SumTree | None = None) -> None:
         if capacity < 1 or capacity % block_size:
             raise InvalidValue("replay_capacity", capacity,
                                f"must be a positive multiple of block_size={block_size}")
@@ -46,9 +56,14 @@ class ReplayMemory:
         self.block_size = block_size
         self.obs_shape = obs_shape
         self.action_dims = action_dims
+        self.action_dtype = np.dtype(action_dtype)
+        if priorities is not None and priorities.capacity != capacity:
+            raise InvalidValue("priorities.capacity", priorities.capacity,
+                               f"must equal replay_capacity={capacity}")
+        self.priorities = priorities
         self._data: Arrays = {
             "obs": np.zeros((capacity, *obs_shape), np.float32),
-            "action": np.zeros((capacity, action_dims), np.int64),
+            "action": np.zeros((capacity, action_dims), self.action_dtype),
             "reward": np.zeros(capacity, np.float32),
             "next_obs": np.zeros((capacity, *obs_shape), np.float32),
             "terminated": np.zeros(capacity, np.bool_),
@@ -99,7 +114,7 @@ class ReplayMemory:
                                "obs, next_obs and reward must be finite")
         if t.action.shape != (self.action_dims,):
             raise InvalidValue("transition.action", t.action.tolist(),
-                               f"expected {self.action_dims} action indices")
+                               f"expected {self.action_dims} action values")
         i = self.added % self.capacity
         d = self._data
         d["obs"][i] = t.obs
@@ -111,18 +126,39 @@ class ReplayMemory:
         d["frame"][i] = t.frame
         d["episode"][i] = t.episode
         d["flagged"][i] = t.flagged
+        if self.priorities is not None:
+            self.priorities.set_new(i, i + 1)
         self.added += 1
         if self.size < self.capacity:
             self.size += 1
         return self.added - 1
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, frame: int = 0) -> Batch:
+        """Uniform over the held transitions, or by priority (`frame` anneals beta)."""
         if self.size == 0:
             raise InvalidValue("batch_size", batch_size, "cannot sample an empty replay memory")
-        idx = (self.start + rng.integers(0, self.size, size=batch_size)) % self.capacity
         d = self._data
+        if self.priorities is None:
+            idx = (self.start + rng.integers(0, self.size, size=batch_size)) % self.capacity
+            return Batch(d["obs"][idx], d["action"][idx], d["reward"][idx], d["next_obs"][idx],
+                         d["terminated"][idx])
+        idx, weights = self.priorities.sample(batch_size, self.size, rng, frame)
         return Batch(d["obs"][idx], d["action"][idx], d["reward"][idx], d["next_obs"][idx],
-                     d["terminated"][idx])
+                     d["terminated"][idx], weights, idx)
+
+    def update_priorities(self, batch: Batch, td_abs: NDArray[np.floating] | None) -> None:
+        """After an update on `batch`: its samples' new priorities (no-op when uniform)."""
+        if self.priorities is None or batch.slots is None:
+            return
+        if td_abs is None:
+            raise InvalidValue("td_abs", None, "a prioritized batch needs its |TD errors|")
+        self.priorities.update(batch.slots, td_abs)
+
+    def load_priorities(self, leaves: NDArray[np.float64], max_priority: float) -> None:
+        """An exact restore or reopen: the checkpoint's priorities, bit for bit."""
+        if self.priorities is None:
+            raise InvalidValue("priorities", "stored", "this replay memory is not prioritized")
+        self.priorities.load(leaves, max_priority)
 
     def _segments(self, lo: int, hi: int) -> Iterator[tuple[int, int, int]]:
         """(slot_lo, slot_hi, offset into [lo, hi)) for seq range [lo, hi), at most two."""
@@ -157,12 +193,17 @@ class ReplayMemory:
     def write(self, lo: int, arrays: Arrays) -> None:
         """Put transitions (seq lo, lo+1, ...) into their slots; extent is set separately."""
         n = len(arrays["frame"])
+        if arrays["action"].dtype != self.action_dtype:
+            raise InvalidValue("block action dtype", str(arrays["action"].dtype),
+                               f"this replay memory stores {self.action_dtype} actions")
         b = self.block_size
         for j in range(lo // b + 1, (lo + n - 1) // b + 2):
             self._block_hashes.pop(j, None)
         for s0, s1, off in self._segments(lo, lo + n):
             for k, v in self._data.items():
                 v[s0:s1] = arrays[k][off : off + s1 - s0]
+            if self.priorities is not None:
+                self.priorities.set_new(s0, s1)
 
     def mark_dead_ends(self, seqs: list[int]) -> None:
         """Rewrite held transitions as dead ends (reward 0, terminated, flagged): a glitch
@@ -184,6 +225,11 @@ class ReplayMemory:
             raise InvalidValue("replay extent", (start, added),
                                f"must be 0 <= start <= added, span <= {self.capacity}")
         self.added, self.size = added, added - start
+        if self.priorities is not None:
+            held = np.zeros(self.capacity, np.bool_)
+            for s0, s1, _ in self._segments(start, added):
+                held[s0:s1] = True
+            self.priorities.clear(held)
         b = self.block_size
         self._block_hashes = {j: v for j, v in self._block_hashes.items() if j * b <= added}
 
@@ -198,6 +244,13 @@ class ReplayMemory:
             return None
         fr = self._data["frame"]
         return int(fr[self.start % self.capacity]), int(fr[(self.added - 1) % self.capacity])
+
+    def layout(self) -> dict[str, object]:
+        """The memory's format, as the digest covers it: each field's dtype and row shape,
+        and whether it keeps priorities."""
+        return {"fields": {k: [str(self._data[k].dtype), list(self._data[k].shape[1:])]
+                           for k in FIELDS},
+                "prioritized": self.priorities is not None}
 
     def hash_into(self, h: hashlib._Hash, cached: bool = True) -> None:
         """Feed the held transitions into h, oldest first: the extent, then one SHA-256 per

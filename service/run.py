@@ -201,10 +201,10 @@ class Run:
             self._begin_episode()
         frame = st.frame
         eps = self.learner.epsilon(st.epsilon_step)
-        action = self.learner.act(self.obs, eps, self.gens.explore)
+        action = self.learner.act(self.obs, st.epsilon_step, self.gens.explore)
         if self.guard is not None:
             self.guard.frame = frame  # violations then carry the run's frame
-        next_obs, reward, terminated, truncated, info = self.env.step(self.codec.to_env(action))
+        next_obs, reward, terminated, truncated, info = self.env.step(self.learner.to_env(action))
         if self.detector is not None:
             self.detector.submit(frame, info["guard_record"])
         t = Transition(self.obs, action, float(reward), np.asarray(next_obs, np.float32),
@@ -355,8 +355,10 @@ class Run:
             return
         if frame % cfg.train_every == 0:
             for _ in range(cfg.gradient_steps):
-                batch = self.replay.sample(cfg.batch_size, self.gens.sample)
-                self.last_loss = self.learner.update(batch)
+                batch = self.replay.sample(cfg.batch_size, self.gens.sample, frame)
+                result = self.learner.update(batch)
+                self.replay.update_priorities(batch, result.td_abs)
+                self.last_loss = result.loss
         if frame % cfg.target_update_every == 0:
             self.learner.sync_target()
 

@@ -5,6 +5,12 @@ the learner (online, target, optimizer) by sorted name with dtype and shape, the
 generator states as sorted JSON, then the replay memory's extent and contents oldest first
 (one SHA-256 per block-aligned piece, so whole blocks' hashes can be cached). The env's
 physics state is not part of it: a restore starts a fresh episode by default.
+
+Version 2 (every run created since) also covers the replay memory's format (the block format
+version, each field's dtype and shape, whether it is prioritized) and, when prioritized, every
+slot's priority and the running maximum. Version 1 is the encoding before that (DQN family,
+int64 actions, no priorities); a run whose checkpoints carry no digest version keeps it, so
+its recorded digests still verify.
 """
 
 from __future__ import annotations
@@ -17,10 +23,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from service.errors import InvalidValue
 from service.learner import Learner
 from service.replay import ReplayMemory
+from service.storage.codec import BLOCK_FORMAT
 
 DIGEST_VERSION = b"simguard-digest-v1"
+DIGEST_V2 = b"simguard-digest-v2"
+LATEST_DIGEST = 2
 
 
 @dataclass
@@ -67,10 +77,20 @@ class Generators:
 
 
 def digest(learner: Learner, counters: Counters, gens: Generators, replay: ReplayMemory,
-           cached: bool = False) -> str:
+           cached: bool = False, version: int = LATEST_DIGEST) -> str:
     """`cached=True` reuses the replay memory's block hashes (checkpoints, every block);
     the default recomputes everything from the live state."""
-    h = hashlib.sha256(DIGEST_VERSION)
+    if version == 1:
+        if replay.priorities is not None or replay.action_dtype != np.int64:
+            raise InvalidValue("digest version", 1,
+                               "cannot describe float actions or priorities")
+        h = hashlib.sha256(DIGEST_VERSION)
+    elif version == 2:
+        h = hashlib.sha256(DIGEST_V2)
+        h.update(json.dumps({"block_format": BLOCK_FORMAT, **replay.layout()},
+                            sort_keys=True).encode())
+    else:
+        raise InvalidValue("digest version", version, f"known: 1, {LATEST_DIGEST}")
     tensors = learner.tensors()
     for name in sorted(tensors):
         t = tensors[name]
@@ -81,4 +101,6 @@ def digest(learner: Learner, counters: Counters, gens: Generators, replay: Repla
     h.update(json.dumps(scalars, sort_keys=True).encode())
     h.update(gens.torch_state().numpy().tobytes())
     replay.hash_into(h, cached=cached)
+    if replay.priorities is not None:
+        replay.priorities.hash_into(h)
     return h.hexdigest()

@@ -7,6 +7,7 @@ dimension at a time, so the output grows with dims * bins, not bins ** dims.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -43,3 +44,24 @@ class ActionCodec:
             return int(index[0]) + self.start
         frac = index / (self.bins - 1)
         return (self.low + frac * (self.high - self.low)).astype(self.dtype)
+
+
+def unscale(low: NDArray[np.float64], high: NDArray[np.float64], dtype: type
+            ) -> Callable[[np.ndarray], NDArray[np.floating]]:
+    """A stored continuous action in [-1, 1] (SAC, TD3) to the env's [low, high]."""
+    def to_env(action: np.ndarray) -> NDArray[np.floating]:
+        return (low + 0.5 * (action + 1.0) * (high - low)).astype(dtype)
+
+    return to_env
+
+
+def env_action_map(algo: str, codec: ActionCodec
+                   ) -> Callable[[np.ndarray], int | NDArray[np.floating]]:
+    """What a stored action means to the env for a run of `algo`: bin indices (the DQN
+    family) or a vector in [-1, 1] (SAC, TD3). The learners and a re-simulation (audit) use
+    this one mapping, so a replayed step is the step the run took."""
+    if algo in ("sac", "td3"):
+        if codec.low is None or codec.high is None:
+            raise InvalidValue("algo", algo, "needs a Box action space")
+        return unscale(codec.low, codec.high, codec.dtype)
+    return codec.to_env

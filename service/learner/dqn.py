@@ -7,6 +7,11 @@
 With several action dimensions (a branching head) the bootstrap term is the mean over branches
 of each branch's value (Tavakoli et al. 2018), and every branch regresses onto the same y.
 Truncated transitions bootstrap: only `terminated` stops the return.
+
+Options: `noisy` (NoisyLinear layers; both networks draw new noise before every update, and
+acting uses the online network's noise of the latest update) and prioritized replay (the
+per-sample loss is weighted by the batch's importance weights; |TD error| is the mean over
+branches of |Q - y|).
 """
 
 from __future__ import annotations
@@ -18,21 +23,33 @@ from torch.nn import functional
 
 from service.config import RunConfig
 from service.learner.actions import ActionCodec
+from service.learner.base import (
+    UpdateResult,
+    load_optim,
+    module_tensors,
+    optim_tensors,
+    part,
+)
 from service.learner.networks import QNetwork
 from service.replay import Batch
 
 
-class Learner:
+class DQNLearner:
+    action_dtype = np.int64
+
     def __init__(self, config: RunConfig, obs_dim: int, codec: ActionCodec,
                  generator: torch.Generator) -> None:
         self.config = config
         self.codec = codec
+        self.action_dims = codec.dims
         self.double = config.algo != "dqn"
         dueling = config.algo == "dueling_dqn"
+        sigma0 = config.noisy_sigma0 if config.noisy else None
+        self.generator = generator if config.noisy else None
         self.online = QNetwork(obs_dim, codec.dims, codec.bins, config.hidden_sizes, dueling,
-                               generator)
+                               generator, sigma0)
         self.target = QNetwork(obs_dim, codec.dims, codec.bins, config.hidden_sizes, dueling,
-                               generator)
+                               generator, sigma0)
         self.target.load_state_dict(self.online.state_dict())
         self.target.requires_grad_(False)
         # fused: one kernel per step instead of a loop over parameters (a quarter faster here)
@@ -46,13 +63,20 @@ class Learner:
         frac = min(1.0, step / c.epsilon_decay_frames)
         return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
 
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator) -> np.ndarray:
+    def act(self, obs: np.ndarray, step: int, rng: np.random.Generator,
+            explore: bool = True) -> np.ndarray:
         """epsilon-greedy: one random draw decides, a second picks the random action."""
-        if rng.random() < epsilon:
+        if explore and rng.random() < self.epsilon(step):
             return rng.integers(0, self.codec.bins, size=self.codec.dims, dtype=np.int64)
         return self.greedy(obs)
 
-    def update(self, batch: Batch) -> float:
+    def to_env(self, action: np.ndarray) -> int | np.ndarray:
+        return self.codec.to_env(action)
+
+    def update(self, batch: Batch) -> UpdateResult:
+        if self.generator is not None:
+            self.online.reset_noise(self.generator)
+            self.target.reset_noise(self.generator)
         obs = torch.from_numpy(batch.obs)
         next_obs = torch.from_numpy(batch.next_obs)
         action = torch.from_numpy(batch.action).unsqueeze(-1)
@@ -67,14 +91,21 @@ class Learner:
                 bootstrap = q_next.max(dim=-1).values
             y = reward + self.config.gamma * not_done * bootstrap.mean(dim=1)
         q = self.online(obs).gather(-1, action).squeeze(-1)
-        loss = self._loss(q, y.unsqueeze(1).expand_as(q))
+        target = y.unsqueeze(1).expand_as(q)
+        td_abs = None
+        if batch.weights is None:
+            loss = self._loss(q, target)
+        else:
+            per_sample = self._loss(q, target, reduction="none").mean(dim=1)
+            loss = (torch.from_numpy(batch.weights) * per_sample).mean()
+            td_abs = (q - target).detach().abs().mean(dim=1).numpy()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.config.max_grad_norm is not None:
             nn.utils.clip_grad_norm_(self.online.parameters(), self.config.max_grad_norm)
         self.optimizer.step()
         self.updates += 1
-        return float(loss.detach())
+        return UpdateResult(float(loss.detach()), td_abs)
 
     def sync_target(self) -> None:
         self.target.load_state_dict(self.online.state_dict())
@@ -82,29 +113,18 @@ class Learner:
     # --- state for checkpoints: plain tensors only, so safetensors can hold them -------------
 
     def policy_tensors(self) -> dict[str, torch.Tensor]:
-        return {k: v.detach().clone() for k, v in self.online.state_dict().items()}
+        """W_j: the online network (the target follows it at the next sync)."""
+        return module_tensors("", self.online)
 
     def load_policy(self, tensors: dict[str, torch.Tensor]) -> None:
         self.online.load_state_dict(tensors)
 
     def tensors(self) -> dict[str, torch.Tensor]:
-        out = {f"online.{k}": v.detach().clone() for k, v in self.online.state_dict().items()}
-        out |= {f"target.{k}": v.detach().clone() for k, v in self.target.state_dict().items()}
-        for i, state in self.optimizer.state_dict()["state"].items():
-            for name, value in state.items():
-                out[f"optim.{i}.{name}"] = torch.as_tensor(value).detach().clone()
-        return out
+        return (module_tensors("online.", self.online) | module_tensors("target.", self.target)
+                | optim_tensors("optim.", self.optimizer))
 
     def load_tensors(self, tensors: dict[str, torch.Tensor], updates: int) -> None:
-        def part(prefix: str) -> dict[str, torch.Tensor]:
-            return {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
-
-        self.online.load_state_dict(part("online."))
-        self.target.load_state_dict(part("target."))
-        state: dict[int, dict[str, torch.Tensor]] = {}
-        for key, value in part("optim.").items():
-            i, name = key.split(".", 1)
-            state.setdefault(int(i), {})[name] = value.clone()
-        groups = self.optimizer.state_dict()["param_groups"]
-        self.optimizer.load_state_dict({"state": state, "param_groups": groups})
+        self.online.load_state_dict(part(tensors, "online."))
+        self.target.load_state_dict(part(tensors, "target."))
+        load_optim(self.optimizer, part(tensors, "optim."))
         self.updates = updates

@@ -6,14 +6,14 @@ import pytest
 import torch
 from service_support import small_config
 
-from service.learner import ActionCodec, Learner
+from service.learner import ActionCodec, DQNLearner
 from service.replay import Batch
 
 
-def make_learner(seed: int = 0, **overrides: object) -> Learner:
+def make_learner(seed: int = 0, **overrides: object) -> DQNLearner:
     cfg = small_config(**overrides)
     codec = ActionCodec.for_space(gym.spaces.Box(-2.0, 2.0, (3,), np.float32), 5)
-    return Learner(cfg, 4, codec, torch.Generator().manual_seed(seed))
+    return DQNLearner(cfg, 4, codec, torch.Generator().manual_seed(seed))
 
 
 def fixed_batch(n: int = 32, seed: int = 0) -> Batch:
@@ -38,9 +38,9 @@ def test_branching_head_shape_and_update_fits_a_fixed_batch(algo: str) -> None:
     batch = fixed_batch()
     q = learner.online(torch.from_numpy(batch.obs))
     assert q.shape == (32, 3, 5)
-    first = learner.update(batch)
+    first = learner.update(batch).loss
     for _ in range(150):
-        last = learner.update(batch)
+        last = learner.update(batch).loss
     assert last < 0.2 * first
     assert learner.updates == 151
 
@@ -48,8 +48,8 @@ def test_branching_head_shape_and_update_fits_a_fixed_batch(algo: str) -> None:
 def test_huber_and_mse_differ_on_large_errors() -> None:
     batch = fixed_batch()
     batch = batch._replace(reward=batch.reward * 100)
-    huber = make_learner(loss="huber").update(batch)
-    mse = make_learner(loss="mse").update(batch)
+    huber = make_learner(loss="huber").update(batch).loss
+    mse = make_learner(loss="mse").update(batch).loss
     assert mse > 10 * huber
 
 

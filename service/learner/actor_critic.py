@@ -1,0 +1,54 @@
+"""What SAC and TD3 share: Box actions in [-1, 1] (the replay memory stores them so, the env
+gets them rescaled to its bounds), uniform random actions until `learning_starts` (SB3's
+warm-up), twin critics with Polyak-averaged targets, and the critic's regression onto y with
+optional importance weights."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from service.config import RunConfig
+from service.errors import InvalidValue
+from service.learner.actions import ActionCodec, env_action_map
+
+
+def box_bounds(config: RunConfig, codec: ActionCodec
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    if codec.low is None or codec.high is None:
+        raise InvalidValue("algo", config.algo,
+                           f"needs a Box action space; {config.env_id} has a Discrete one "
+                           f"(use dqn, double_dqn or dueling_dqn)")
+    return codec.low, codec.high
+
+
+class BoxActions:
+    def __init__(self, config: RunConfig, codec: ActionCodec) -> None:
+        self.low, self.high = box_bounds(config, codec)
+        self.action_dims = codec.dims
+        self.to_env = env_action_map(config.algo, codec)
+        self.learning_starts = config.learning_starts
+
+    def random(self, rng: np.random.Generator) -> np.ndarray:
+        return rng.uniform(-1.0, 1.0, self.action_dims).astype(np.float32)
+
+    def warming_up(self, step: int) -> bool:
+        return step < self.learning_starts
+
+
+def polyak(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
+    """target <- (1 - tau) target + tau source, one fused call over all parameters."""
+    with torch.no_grad():
+        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+
+
+def critic_loss(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None
+                ) -> tuple[torch.Tensor, NDArray[np.float32] | None]:
+    """SB3's 0.5 * sum over critics of MSE(Q_k, y); with importance weights, each sample's
+    squared error is weighted. Returns the loss and mean |Q_k - y| per sample when weighted."""
+    err = q - y.unsqueeze(0)
+    if weights is None:
+        return 0.5 * err.pow(2).mean(dim=1).sum(), None
+    w = torch.from_numpy(weights)
+    return 0.5 * (err.pow(2) * w).mean(dim=1).sum(), err.detach().abs().mean(dim=0).numpy()
