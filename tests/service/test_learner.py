@@ -6,7 +6,8 @@ import pytest
 import torch
 from service_support import small_config
 
-from service.learner import ActionCodec, DQNLearner
+from service.errors import InvalidValue
+from service.learner import ActionCodec, DQNLearner, SACLearner, TD3Learner
 from service.replay import Batch
 
 
@@ -73,3 +74,109 @@ def test_epsilon_schedule_is_linear_then_flat() -> None:
     assert learner.epsilon(0) == 1.0
     assert learner.epsilon(50) == pytest.approx(0.55)
     assert learner.epsilon(1000) == pytest.approx(0.1)
+
+
+# --- SAC and TD3 --------------------------------------------------------------------------
+
+def make_ac(algo: str, seed: int = 0, **overrides: object) -> SACLearner | TD3Learner:
+    cfg = small_config(env_id="Pendulum-v1", algo=algo, hidden_sizes=(32, 32), **overrides)
+    codec = ActionCodec.for_space(gym.spaces.Box(-2.0, 2.0, (3,), np.float32), 5)
+    cls = SACLearner if algo == "sac" else TD3Learner
+    return cls(cfg, 4, codec, torch.Generator().manual_seed(seed))
+
+
+def float_batch(n: int = 64, seed: int = 0) -> Batch:
+    rng = np.random.default_rng(seed)
+    return Batch(rng.normal(size=(n, 4)).astype(np.float32),
+                 rng.uniform(-1, 1, size=(n, 3)).astype(np.float32),
+                 rng.normal(size=n).astype(np.float32),
+                 rng.normal(size=(n, 4)).astype(np.float32), rng.random(n) < 0.2)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_actor_critic_fits_a_fixed_batch_and_restores_exactly(algo: str) -> None:
+    learner = make_ac(algo, lr=3e-3, gamma=0.0)  # gamma 0: the critics regress onto r
+    batch = float_batch()
+    first = learner.update(batch).loss
+    for _ in range(200):
+        last = learner.update(batch).loss
+    assert last < 0.1 * first
+    twin = make_ac(algo, seed=9, lr=3e-3, gamma=0.0)
+    twin.load_tensors(learner.tensors(), learner.updates)
+    twin.generator.set_state(learner.generator.get_state())
+    assert twin.update(batch) == learner.update(batch)
+    assert all(torch.equal(v, twin.tensors()[k]) for k, v in learner.tensors().items())
+
+
+def test_w_j_of_an_actor_critic_holds_every_network() -> None:
+    sac = {k.split(".")[0] for k in make_ac("sac").policy_tensors()}
+    assert sac == {"actor", "critic", "critic_target", "log_alpha"}
+    td3 = {k.split(".")[0] for k in make_ac("td3").policy_tensors()}
+    assert td3 == {"actor", "actor_target", "critic", "critic_target"}
+
+
+def test_sac_tunes_its_entropy_coefficient_unless_fixed() -> None:
+    auto, fixed = make_ac("sac"), make_ac("sac", ent_coef=0.2)
+    for _ in range(5):
+        auto.update(float_batch())
+        fixed.update(float_batch())
+    assert float(auto.log_alpha.detach()) != 0.0
+    assert float(fixed.log_alpha.detach()) == pytest.approx(np.log(0.2))
+
+
+def test_td3_updates_its_actor_every_policy_delay() -> None:
+    learner = make_ac("td3", policy_delay=3)
+    actor = {k: v.clone() for k, v in learner.actor.state_dict().items()}
+    target = {k: v.clone() for k, v in learner.critic_target.state_dict().items()}
+    for _ in range(2):
+        learner.update(float_batch())
+    assert all(torch.equal(v, learner.actor.state_dict()[k]) for k, v in actor.items())
+    assert all(torch.equal(v, learner.critic_target.state_dict()[k]) for k, v in target.items())
+    learner.update(float_batch())
+    assert not torch.equal(actor["layers.0.weight"], learner.actor.state_dict()["layers.0.weight"])
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_actions_stay_in_bounds_random_first_then_the_policy(algo: str) -> None:
+    learner = make_ac(algo, learning_starts=10)
+    rng = np.random.default_rng(0)
+    obs = np.ones(4, np.float32)
+    warm = [learner.act(obs, 0, rng) for _ in range(50)]
+    assert all(a.dtype == np.float32 and np.all(np.abs(a) <= 1.0) for a in warm)
+    assert len({a.tobytes() for a in warm}) == 50  # uniform warm-up, not the policy
+    greedy = learner.act(obs, 100, rng, explore=False)
+    assert np.array_equal(greedy, learner.act(obs, 100, rng, explore=False))
+    env = learner.to_env(np.array([-1.0, 0.0, 1.0], np.float32))
+    assert env.tolist() == [-2.0, 0.0, 2.0] and env.dtype == np.float32
+
+
+def test_actor_critic_needs_box_actions() -> None:
+    cfg = small_config(algo="sac")  # CartPole: Discrete(2)
+    codec = ActionCodec.for_space(gym.spaces.Discrete(2), 5)
+    with pytest.raises(InvalidValue, match="algo='sac': needs a Box action space; CartPole-v1"):
+        SACLearner(cfg, 4, codec, torch.Generator())
+
+
+def test_noisy_layers_explore_without_epsilon_and_resample_per_update() -> None:
+    learner = make_learner(algo="dueling_dqn", noisy=True, epsilon_start=0.0, epsilon_end=0.0)
+    eps = learner.online.advantage.eps_in.clone()
+    obs = np.ones(4, np.float32)
+    q = learner.online(torch.from_numpy(obs)[None])
+    assert np.array_equal(learner.act(obs, 0, np.random.default_rng(0)),
+                          q[0].argmax(-1).numpy())  # numpy acting = the torch network
+    learner.update(fixed_batch())
+    assert not torch.equal(eps, learner.online.advantage.eps_in)
+    assert "online.advantage.eps_in" in learner.tensors()  # the noise is checkpointed
+    with pytest.raises(ValueError, match="noisy=True: noisy layers are a DQN-family option"):
+        small_config(algo="sac", env_id="Pendulum-v1", noisy=True)
+
+
+def test_per_weights_scale_the_loss_and_return_td() -> None:
+    batch = fixed_batch()
+    plain = make_learner(seed=1).update(batch)
+    ones = make_learner(seed=1).update(batch._replace(weights=np.ones(32, np.float32),
+                                                      slots=np.arange(32)))
+    half = make_learner(seed=1).update(batch._replace(weights=np.full(32, 0.5, np.float32),
+                                                      slots=np.arange(32)))
+    assert plain.td_abs is None and ones.td_abs is not None and ones.td_abs.shape == (32,)
+    assert ones.loss == pytest.approx(plain.loss) and half.loss == pytest.approx(plain.loss / 2)

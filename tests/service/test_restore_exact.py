@@ -1,12 +1,17 @@
 """Exact mode, property-based: after any sequence of training, restores and reopens, a restore
 brings back exactly the digest and replay frames recorded at the chosen restore point: the
-newest checkpoint at or before the target, or the live state when the target is `now`."""
+newest checkpoint at or before the target, or the live state when the target is `now`.
+
+The machine runs for every learner: the DQN family (drawn per example), Noisy Dueling DQN,
+Double DQN with prioritized replay (the digest covers the priorities, so they come back bit for
+bit), and SAC and TD3 on Pendulum-v1 (Box actions stored as floats), TD3 with priorities."""
 
 from __future__ import annotations
 
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any, ClassVar
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -20,14 +25,17 @@ BLOCK = 100
 
 
 class ExactRestore(RuleBasedStateMachine):
+    learner: ClassVar[dict[str, Any]] = {}  # overrides the drawn algo when set
+
     @initialize(seed=st.integers(0, 3), algo=st.sampled_from(["dqn", "double_dqn",
                                                                "dueling_dqn"]))
     def create(self, seed: int, algo: str) -> None:
         self.dir = Path(tempfile.mkdtemp(prefix="simguard-exact-"))
         # capacity 300: restores reach back past what the ring still holds
         # glitch_terminal=False: a late violation's restore then leaves exactly the checkpoint
-        self.run = Run.create(small_config(seed=seed, algo=algo, replay_capacity=300,
-                                           block_size=BLOCK, glitch_terminal=False), self.dir)
+        learner = {"algo": algo, **self.learner}
+        self.run = Run.create(small_config(seed=seed, replay_capacity=300, block_size=BLOCK,
+                                           glitch_terminal=False, **learner), self.dir)
         self.seen: dict[int, tuple[str, list[int]]] = {0: self._now()}
 
     def _now(self) -> tuple[str, list[int]]:
@@ -110,3 +118,26 @@ ExactRestore.TestCase.settings = settings(
     max_examples=12, stateful_step_count=8, deadline=None,
     suppress_health_check=[HealthCheck.too_slow])
 test_exact_restore = ExactRestore.TestCase
+
+# Box actions: Pendulum-v1 (no MuJoCo, so no guard: the restores are what is tested here)
+PENDULUM = {"env_id": "Pendulum-v1", "learning_starts": 50}
+LEARNERS: dict[str, dict[str, Any]] = {
+    "noisy_dueling": {"algo": "dueling_dqn", "noisy": True, "epsilon_end": 0.0,
+                      "epsilon_start": 0.0},
+    "double_dqn_per": {"algo": "double_dqn", "prioritized": True},
+    "sac": {**PENDULUM, "algo": "sac"},
+    "td3_per": {**PENDULUM, "algo": "td3", "prioritized": True, "policy_delay": 3},
+    "sac_fixed_alpha_per": {**PENDULUM, "algo": "sac", "ent_coef": 0.1, "prioritized": True},
+}
+
+
+def _machine(name: str, overrides: dict[str, Any]) -> type[ExactRestore]:
+    machine = type(f"ExactRestore_{name}", (ExactRestore,), {"learner": overrides})
+    machine.TestCase.settings = settings(
+        max_examples=5, stateful_step_count=8, deadline=None,
+        suppress_health_check=[HealthCheck.too_slow])
+    return machine
+
+
+for _name, _overrides in LEARNERS.items():
+    globals()[f"test_exact_restore_{_name}"] = _machine(_name, _overrides).TestCase
