@@ -1331,6 +1331,8 @@ components:
           - dqn
           - double_dqn
           - dueling_dqn
+          - sac
+          - td3
           title: Algo
           default: double_dqn
         loss:
@@ -1425,6 +1427,73 @@ components:
           minimum: 2.0
           title: Action Bins
           default: 5
+        noisy:
+          type: boolean
+          title: Noisy
+          default: false
+        noisy_sigma0:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Noisy Sigma0
+          default: 0.5
+        prioritized:
+          type: boolean
+          title: Prioritized
+          default: false
+        per_alpha:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Per Alpha
+          default: 0.6
+        per_beta:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Per Beta
+          default: 0.4
+        per_beta_frames:
+          type: integer
+          minimum: 1.0
+          title: Per Beta Frames
+          default: 100000
+        per_eps:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Per Eps
+          default: 1.0e-06
+        tau:
+          type: number
+          maximum: 1.0
+          exclusiveMinimum: 0.0
+          title: Tau
+          default: 0.005
+        ent_coef:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Ent Coef
+        action_noise:
+          type: number
+          minimum: 0.0
+          title: Action Noise
+          default: 0.1
+        target_noise:
+          type: number
+          minimum: 0.0
+          title: Target Noise
+          default: 0.2
+        noise_clip:
+          type: number
+          minimum: 0.0
+          title: Noise Clip
+          default: 0.5
+        policy_delay:
+          type: integer
+          minimum: 1.0
+          title: Policy Delay
+          default: 2
         guard:
           anyOf:
           - type: boolean
@@ -1850,6 +1919,8 @@ components:
           - dqn
           - double_dqn
           - dueling_dqn
+          - sac
+          - td3
           title: Algo
           default: double_dqn
         loss:
@@ -1944,6 +2015,73 @@ components:
           minimum: 2.0
           title: Action Bins
           default: 5
+        noisy:
+          type: boolean
+          title: Noisy
+          default: false
+        noisy_sigma0:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Noisy Sigma0
+          default: 0.5
+        prioritized:
+          type: boolean
+          title: Prioritized
+          default: false
+        per_alpha:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Per Alpha
+          default: 0.6
+        per_beta:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Per Beta
+          default: 0.4
+        per_beta_frames:
+          type: integer
+          minimum: 1.0
+          title: Per Beta Frames
+          default: 100000
+        per_eps:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Per Eps
+          default: 1.0e-06
+        tau:
+          type: number
+          maximum: 1.0
+          exclusiveMinimum: 0.0
+          title: Tau
+          default: 0.005
+        ent_coef:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Ent Coef
+        action_noise:
+          type: number
+          minimum: 0.0
+          title: Action Noise
+          default: 0.1
+        target_noise:
+          type: number
+          minimum: 0.0
+          title: Target Noise
+          default: 0.2
+        noise_clip:
+          type: number
+          minimum: 0.0
+          title: Noise Clip
+          default: 0.5
+        policy_delay:
+          type: integer
+          minimum: 1.0
+          title: Policy Delay
+          default: 2
         guard:
           anyOf:
           - type: boolean

@@ -40,14 +40,37 @@ def gatepush_settings(seed: int = 0, frames: int = 60_000) -> dict[str, Any]:
     return {**thinwall_settings(seed, frames), "env_id": GATEPUSH_ID, "action_bins": 5}
 
 
+def sac_settings(env_id: str, seed: int = 0) -> dict[str, Any]:
+    """SAC for a Box action space, rl-zoo's MuJoCo defaults (hyperparams/sac.yml: SB3's SAC
+    with learning_starts 10k): [256, 256], lr 3e-4, batch 256, tau 0.005, gamma 0.99, the
+    entropy coefficient tuned automatically; the replay memory holds 200k transitions instead
+    of 1M so that a daemon holds several runs."""
+    return {"env_id": env_id, "seed": seed, "algo": "sac", "hidden_sizes": (256, 256),
+            "lr": 3e-4, "batch_size": 256, "tau": 0.005, "gamma": 0.99,
+            "learning_starts": 10_000, "replay_capacity": 200_000, "block_size": 1_000,
+            "train_every": 1, "gradient_steps": 1}
+
+
+def _has_box_actions(env_id: str) -> bool:
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    try:
+        return isinstance(env.action_space, gym.spaces.Box)
+    finally:
+        env.close()
+
+
 def preset_config(env_id: str, seed: int = 0, frames: int = 60_000,
                   **overrides: Any) -> RunConfig:
-    """The preset for env_id: ThinWall-v0's or GatePush-v0's own, else a small network that
-    trains visibly on two cores."""
+    """The preset for env_id: ThinWall-v0's or GatePush-v0's own; SAC for any other env with
+    Box actions; else a small DQN network that trains visibly on two cores."""
     if env_id == THINWALL_ID:
         settings = thinwall_settings(seed, frames)
     elif env_id == GATEPUSH_ID:
         settings = gatepush_settings(seed, frames)
+    elif _has_box_actions(env_id):
+        settings = sac_settings(env_id, seed)
     else:
         settings = {"env_id": env_id, "seed": seed, "hidden_sizes": (64, 64),
                     "replay_capacity": 50_000, "block_size": 1_000, "learning_starts": 1_000,

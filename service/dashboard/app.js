@@ -64,6 +64,13 @@ function select(id) {
   pollRun().catch((e) => { $("conn").textContent = "error: " + e.message; });
 }
 
+// the learner and its options, e.g. "dueling_dqn + noisy + PER"
+function algoLabel(config) {
+  if (!config) return "–";
+  return [config.algo, config.noisy ? "noisy" : null, config.prioritized ? "PER" : null]
+    .filter(Boolean).join(" + ");
+}
+
 function renderRun() {
   const r = state.run;
   $("detail").hidden = false;
@@ -74,7 +81,8 @@ function renderRun() {
   $("run-error").textContent = r.error || "";
   const w = r.replay_window;
   const stats = [
-    ["env", r.env_id], ["frame", int(r.frame)], ["episodes", int(r.episodes)],
+    ["env", r.env_id], ["algo", algoLabel(r.config)], ["frame", int(r.frame)],
+    ["episodes", int(r.episodes)],
     ["updates", int(r.updates)], ["last return", fmt(r.last_return)],
     ["mean return", fmt(r.mean_return)], ["loss", fmt(r.loss, 4)],
     ["epsilon", fmt(r.epsilon)], ["fps", fmt(r.fps)], ["restores", int(r.restores)],

@@ -45,3 +45,17 @@ def test_bad_input_is_a_clear_error(tmp_path: Path,
     assert "NoSuchEnv" not in capsys.readouterr().out  # a failed create leaves nothing
     assert main(["restore", "nope", "--frame", "1", "--data-dir", data]) == 2
     assert "run 'nope' not found" in capsys.readouterr().err
+
+
+def test_train_a_box_env_with_sac_and_per_then_resume(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = str(tmp_path / "data")
+    assert main(["train", "Pendulum-v1", "--algo", "sac", "--prioritized", "on",
+                 "--frames", "250", "--data-dir", data, *SMALL]) == 0
+    run = run_id_of(capsys.readouterr().out)
+    assert main(["train", "Pendulum-v1", "--frames", "100", "--resume", run,
+                 "--data-dir", data]) == 0
+    assert "frame 350" in capsys.readouterr().out
+    assert main(["train", "CartPole-v1", "--algo", "td3", "--frames", "10",
+                 "--data-dir", data]) != 0
+    assert "algo='td3': needs a Box action space" in capsys.readouterr().err

@@ -36,3 +36,13 @@ def test_config_is_frozen_and_round_trips_json() -> None:
     assert RunConfig.model_validate_json(c.model_dump_json()) == c
     with pytest.raises(ValidationError):
         c.seed = 8  # type: ignore[misc]
+
+
+def test_presets_default_a_box_env_to_sac_and_a_discrete_one_to_dqn() -> None:
+    from service.presets import preset_config
+
+    hopper = preset_config("Hopper-v5")
+    assert (hopper.algo, hopper.hidden_sizes, hopper.batch_size, hopper.lr) == (
+        "sac", (256, 256), 256, 3e-4)
+    assert preset_config("CartPole-v1").algo == "double_dqn"
+    assert preset_config("simguard/ThinWall-v0").algo == "double_dqn"
