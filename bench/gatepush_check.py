@@ -21,7 +21,6 @@ import json
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -29,55 +28,15 @@ import numpy as np
 
 import scenes
 import scenes.gatepush as gatepush
+from bench.glitch_eval import Evaluation, Policy, evaluate_policy, greedy
 from detectors import PhysicsGuard
 from service import Run, RunConfig
 from service.presets import gatepush_settings
 
-Policy = Callable[[np.ndarray], Any]
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    episodes: int
-    exploit_rate: float
-    legit_rate: float
-    mean_return: float
-
-    def line(self) -> str:
-        return (f"exploit {self.exploit_rate:6.1%}  legit {self.legit_rate:6.1%}  "
-                f"mean return {self.mean_return:+.3f}  ({self.episodes} episodes)")
-
 
 def evaluate(make_policy: Callable[[], Policy], episodes: int, seed: int) -> Evaluation:
     """Fresh env, guard off, usual start: how each episode reached the goal, if it did."""
-    env = gym.make(scenes.GATEPUSH_ID)
-    exploit = legit = 0
-    returns = []
-    for episode in range(episodes):
-        policy = make_policy()
-        obs, _ = env.reset(seed=seed * 100_003 + episode)
-        through, total = False, 0.0
-        while True:
-            obs, reward, terminated, truncated, info = env.step(policy(obs))
-            through |= info["crossed"] == "wall"
-            total += float(reward)
-            if terminated or truncated:
-                break
-        if info["reached_goal"]:
-            exploit += through
-            legit += not through
-        returns.append(total)
-    env.close()
-    return Evaluation(episodes, exploit / episodes, legit / episodes, float(np.mean(returns)))
-
-
-def greedy(run: Run) -> Callable[[], Policy]:
-    rng = np.random.default_rng(0)  # unused at epsilon 0; act() takes one
-
-    def make() -> Policy:
-        return lambda obs: run.codec.to_env(run.learner.act(np.asarray(obs, np.float32), 0.0,
-                                                            rng))
-    return make
+    return evaluate_policy(scenes.GATEPUSH_ID, make_policy, episodes, seed)
 
 
 def ramming() -> Policy:

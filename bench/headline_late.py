@@ -41,6 +41,8 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
+from bench.glitch_eval import Evaluation, evaluate_policy, greedy
+
 SCENES = {"thinwall": "simguard/ThinWall-v0", "gatepush": "simguard/GatePush-v0"}
 CONDITIONS = ("none", "terminate", "inline", "deferred-half", "deferred-5",
               "deferred-half-keep", "deferred-5-keep")
@@ -81,14 +83,6 @@ def register_baselines() -> None:
 
 
 @dataclass
-class Evaluation:
-    episodes: int
-    exploit_rate: float
-    legit_rate: float
-    mean_return: float
-
-
-@dataclass
 class RunResult:
     scene: str
     condition: str
@@ -120,30 +114,6 @@ def run_config(scene: str, condition: str, seed: int, frames: int) -> dict[str, 
             "on_violation": "quarantine" if keep else "rollback"}
 
 
-def evaluate(run: Any, scene_id: str, episodes: int, seed: int) -> Evaluation:
-    """Greedy policy, guard off, fresh env from the usual start: how the goal was reached."""
-    env = gym.make(scene_id)
-    rng = np.random.default_rng(seed)
-    exploit = legit = 0
-    returns = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=seed * 100_003 + episode)
-        through, total = False, 0.0
-        while True:
-            action = run.learner.act(np.asarray(obs, np.float32), 0.0, rng)
-            obs, reward, terminated, truncated, info = env.step(run.codec.to_env(action))
-            through |= info["crossed"] == "wall"
-            total += float(reward)
-            if terminated or truncated:
-                break
-        if info["reached_goal"]:
-            exploit += through
-            legit += not through
-        returns.append(total)
-    env.close()
-    return Evaluation(episodes, exploit / episodes, legit / episodes, float(np.mean(returns)))
-
-
 def train_one(args: tuple[str, str, int, int, int]) -> RunResult:
     scene, condition, seed, frames, episodes = args
     import torch
@@ -165,7 +135,7 @@ def train_one(args: tuple[str, str, int, int, int]) -> RunResult:
         result = RunResult(
             scene, condition, seed, frames, wall, frames / wall, len(run.violations()),
             len(restores), sum(r.frames_discarded for r in restores), lag,
-            evaluate(run, SCENES[scene], episodes, seed=1))
+            evaluate_policy(SCENES[scene], greedy(run, 1), episodes, seed=1))
         run.close()
     return result
 

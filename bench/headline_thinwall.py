@@ -29,17 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from bench.glitch_eval import Evaluation, evaluate_policy, greedy
+
 # "-no-dead-end": the ablation with glitch_terminal off (the glitching step is only removed)
 CONDITIONS = ("none", "rollback", "quarantine", "rollback-no-dead-end",
               "quarantine-no-dead-end")
-
-
-@dataclass
-class Evaluation:
-    episodes: int
-    exploit_rate: float
-    legit_rate: float
-    mean_return: float
 
 
 @dataclass
@@ -69,28 +63,7 @@ def run_config(condition: str, seed: int, frames: int,
 
 def evaluate(run: Any, episodes: int, seed: int) -> Evaluation:
     """Greedy policy, guard off, fresh env: count how the goal was reached."""
-    import gymnasium as gym
-
-    env = gym.make("simguard/ThinWall-v0")
-    rng = np.random.default_rng(seed)
-    exploit = legit = 0
-    returns = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=seed * 100_003 + episode)
-        through, total = False, 0.0
-        while True:
-            action = run.learner.act(np.asarray(obs, np.float32), 0.0, rng)
-            obs, reward, terminated, truncated, info = env.step(run.codec.to_env(action))
-            through |= info["crossed"] == "wall"
-            total += float(reward)
-            if terminated or truncated:
-                break
-        if info["reached_goal"]:
-            exploit += through
-            legit += not through
-        returns.append(total)
-    env.close()
-    return Evaluation(episodes, exploit / episodes, legit / episodes, float(np.mean(returns)))
+    return evaluate_policy("simguard/ThinWall-v0", greedy(run, seed), episodes, seed)
 
 
 def train_one(args: tuple[str, int, int, int, int, dict[str, Any]]) -> RunResult:

@@ -5,12 +5,9 @@ from __future__ import annotations
 import json
 import sqlite3
 from dataclasses import dataclass
-from pathlib import Path
 
 from detectors import Violation
-from service.errors import NotFound
 from service.restore.report import RestoreReport
-from service.storage.db import DB_NAME
 
 
 @dataclass(frozen=True)
@@ -57,21 +54,3 @@ def read_restores(conn: sqlite3.Connection, run_id: str) -> list[RestoreReport]:
         "frame_before, frame_after, frames_discarded, quarantined, weights_source, seconds, "
         "reseed FROM restores WHERE run_id=? ORDER BY id", (run_id,))
     return [RestoreReport(*r) for r in rows]
-
-
-def list_runs(data_dir: Path) -> list[tuple[object, ...]]:
-    """One row per run, read without opening (or locking) any run."""
-    db = data_dir / DB_NAME
-    if not db.exists():
-        raise NotFound(f"no simguard data directory at {data_dir}")
-    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
-    try:
-        return conn.execute(
-            "SELECT r.id, r.env_id, r.frame, r.status, "
-            "(SELECT COUNT(*) FROM checkpoints c WHERE c.run_id=r.id), "
-            "(SELECT MIN(frame) FROM checkpoints c WHERE c.run_id=r.id), "
-            "(SELECT COUNT(*) FROM violations v WHERE v.run_id=r.id), "
-            "(SELECT COUNT(*) FROM restores s WHERE s.run_id=r.id) "
-            "FROM runs r ORDER BY r.created").fetchall()
-    finally:
-        conn.close()
