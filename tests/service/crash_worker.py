@@ -1,6 +1,7 @@
 """Child process for the SIGKILL tests: trains (and sometimes restores) until it is killed.
 
-argv: data_dir run_id|new seed. Prints the run id once the run is open, then works forever.
+argv: data_dir run_id|new seed [learner]. Prints the run id once the run is open, then works
+forever. `learner`: dqn (default, CartPole) or sac (SAC with prioritized replay on Pendulum-v1).
 """
 
 from __future__ import annotations
@@ -13,12 +14,15 @@ from service_support import small_config
 
 from service import Run
 
+LEARNERS = {"dqn": {}, "sac": {"env_id": "Pendulum-v1", "algo": "sac", "prioritized": True}}
+
 
 def main() -> None:
     data_dir, run_id, seed = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    learner = LEARNERS[sys.argv[4] if len(sys.argv) > 4 else "dqn"]
     torch.set_num_threads(1)
     if run_id == "new":
-        run = Run.create(small_config(replay_capacity=300, block_size=50), data_dir)
+        run = Run.create(small_config(replay_capacity=300, block_size=50, **learner), data_dir)
     else:
         run = Run.open(data_dir, run_id)
     print(run.id, flush=True)

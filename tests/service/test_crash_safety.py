@@ -20,13 +20,13 @@ from service.storage import files
 WORKER = Path(__file__).with_name("crash_worker.py")
 
 
-def kill_trials(tmp_path: Path, trials: int, seed: int) -> None:
+def kill_trials(tmp_path: Path, trials: int, seed: int, learner: str = "dqn") -> None:
     rng = np.random.default_rng(seed)
     data, run_id = tmp_path / "data", "new"
     env = {**os.environ, "PYTHONPATH": f"{WORKER.parent}{os.pathsep}{os.getcwd()}"}
     for trial in range(trials):
-        child = subprocess.Popen([sys.executable, str(WORKER), str(data), run_id, str(trial)],
-                                 stdout=subprocess.PIPE, text=True, env=env)
+        child = subprocess.Popen([sys.executable, str(WORKER), str(data), run_id, str(trial),
+                                  learner], stdout=subprocess.PIPE, text=True, env=env)
         assert child.stdout is not None
         run_id = child.stdout.readline().strip()
         assert run_id, f"trial {trial}: the worker did not start"
@@ -54,6 +54,12 @@ def test_sigkill_short(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_sigkill_ten_trials(tmp_path: Path) -> None:
     kill_trials(tmp_path, trials=12, seed=2)
+
+
+@pytest.mark.slow
+def test_sigkill_ten_trials_sac_with_priorities(tmp_path: Path) -> None:
+    """SAC's float actions, its three optimizers and the priorities survive SIGKILL too."""
+    kill_trials(tmp_path, trials=12, seed=3, learner="sac")
 
 
 def test_truncated_newest_checkpoint_is_named_and_older_ones_stay_usable(
