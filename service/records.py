@@ -15,12 +15,13 @@ from detectors import Violation
 class Transition:
     """(obs, action, reward, next_obs, terminated, truncated) plus where it sits in the run.
 
-    `action` is the discrete index per action dimension (what the Q-network chose), not the
-    continuous command sent to the env; `violations` are the guard's findings for this step.
+    `action` is what the learner stored, not the command sent to the env: the discrete index
+    per action dimension (the DQN family) or a float32 vector in [-1, 1] (SAC, TD3; the
+    learner's to_env rescales it); `violations` are the guard's findings for this step.
     """
 
     obs: NDArray[np.float32]
-    action: NDArray[np.int64]
+    action: NDArray[np.int64] | NDArray[np.float32]
     reward: float
     next_obs: NDArray[np.float32]
     terminated: bool
