@@ -167,6 +167,45 @@ class Run:
             self.storage.close()
             self.env.close()
 
+    # The fields `change_guard` may change on a live run: what checks the physics and what a
+    # finding does, never what the learner is or how it learns.
+    GUARD_FIELDS = frozenset({"guard", "guard_profile", "guard_detectors", "calibrate_steps",
+                              "detection", "detection_lag", "on_violation", "glitch_terminal"})
+
+    def change_guard(self, **changes: Any) -> None:
+        """Switch the guard on or off, or change its profile, detectors, detection mode or
+        policy, from the next step on (e.g. a run trained unguarded that is to be guarded
+        from now). The env is rebuilt, so the next step begins a fresh episode; the stored
+        config changes at once (service/storage: Storage.change_config); what was learned is
+        untouched: an audit (service/audit.py) looks back, this looks forward."""
+        unknown = sorted(set(changes) - self.GUARD_FIELDS)
+        if unknown:
+            raise InvalidValue(unknown[0], changes[unknown[0]],
+                               f"change_guard changes only {sorted(self.GUARD_FIELDS)}")
+        if self.detector is not None:  # the old guard's verdicts first
+            self._act_on_late(self.detector.drain())
+        config = resolve_guard(RunConfig.model_validate({**self.config.model_dump(),
+                                                         **changes}))
+        env, guard = make_env(config)
+        detector = None
+        try:
+            if config.detection == "deferred":
+                detector = DeferredDetector(
+                    config, config.detection_lag,
+                    int(np.prod(env.observation_space.shape)), self.codec.dims,
+                    self.codec.low is None)
+        except BaseException:
+            env.close()
+            raise
+        if self.detector is not None:
+            self.detector.close()
+        self.env.close()
+        self.env, self.guard, self.detector = env, guard, detector
+        self.config = config
+        self.storage.change_config(config.model_dump_json())
+        self.state.end_episode()  # the new env begins with a reset
+        self.obs = None
+
     def __enter__(self) -> Run:
         return self
 

@@ -110,6 +110,11 @@ class Storage:
             raise Conflict(f"run {self.run_id} has checkpoints: its config is fixed")
         self.conn.execute("UPDATE runs SET config=? WHERE id=?", (config_json, self.run_id))
 
+    def change_config(self, config_json: str) -> None:
+        """Replace the config of a run that has checkpoints (Run.change_guard: the guard's
+        fields only); durable at once, the learning state does not depend on it."""
+        self.conn.execute("UPDATE runs SET config=? WHERE id=?", (config_json, self.run_id))
+
     def discard(self) -> None:
         """Undo `create` after the run could not be built (e.g. an unknown env id)."""
         self.conn.execute("DELETE FROM runs WHERE id=?", (self.run_id,))
