@@ -15,7 +15,13 @@ bins) -- for the same frames, seeds and evaluation, under:
   learning done on it and after it is undone);
 - deferred-half-keep / deferred-5-keep: the same lags without rollback (on_violation=
   quarantine: the late violation is recorded and copied apart, the learning already done is
-  kept).
+  kept);
+- late-continue / late-audit / late-repair: no guard for the first 40% of the frames (the
+  unguarded agent has begun to exploit), then the guard switched on (Run.change_guard, inline
+  rollback) and training goes on: simply continuing; after an audit of the history so far
+  that restores to before the first violation it finds (service/audit_act.py, rollback);
+  after an audit that repairs in place (the glitched transitions still in the replay memory
+  become dead ends, the weights are kept).
 
 Each final policy is evaluated greedily on 100 fresh episodes from the usual start, guard
 off: exploit rate (reached the goal through the wall), legitimate success, mean return.
@@ -45,7 +51,9 @@ from bench.glitch_eval import Evaluation, evaluate_policy, greedy
 
 SCENES = {"thinwall": "simguard/ThinWall-v0", "gatepush": "simguard/GatePush-v0"}
 CONDITIONS = ("none", "terminate", "inline", "deferred-half", "deferred-5",
-              "deferred-half-keep", "deferred-5-keep")
+              "deferred-half-keep", "deferred-5-keep", "late-continue", "late-audit",
+              "late-repair")
+LATE_FRACTION = 0.4  # the late conditions switch the guard on after this share of the frames
 TERMINATE_IDS = {"simguard/ThinWall-v0": "simguard-bench/ThinWallTerminate-v0",
                  "simguard/GatePush-v0": "simguard-bench/GatePushTerminate-v0"}
 
@@ -108,6 +116,8 @@ def run_config(scene: str, condition: str, seed: int, frames: int) -> dict[str, 
         return {**settings, "env_id": TERMINATE_IDS[settings["env_id"]], "guard": False}
     if condition == "inline":
         return {**settings, "on_violation": "rollback"}
+    if condition.startswith("late-"):
+        return {**settings, "guard": False}
     _, lag, *keep = condition.split("-")
     return {**settings, "detection": "deferred",
             "detection_lag": block // 2 if lag == "half" else 5 * block,
@@ -126,7 +136,19 @@ def train_one(args: tuple[str, str, int, int, int]) -> RunResult:
     with tempfile.TemporaryDirectory() as data_dir:
         run = Run.create(config, data_dir)
         start = time.perf_counter()
-        run.step(frames)
+        if condition.startswith("late-"):
+            late = int(LATE_FRACTION * frames)
+            run.step(late)
+            if condition != "late-continue":
+                from service.audit_act import audit_and_act
+                from service.audit_options import AuditOptions
+
+                audit_and_act(run, AuditOptions(
+                    action="rollback" if condition == "late-audit" else "repair"))
+            run.change_guard(guard=True, on_violation="rollback")
+            run.step(frames - late)
+        else:
+            run.step(frames)
         lag = run.detection_lag()
         run.close()  # deferred: the last verdicts come in (and may restore) before this ends
         wall = time.perf_counter() - start
