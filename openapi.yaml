@@ -1106,7 +1106,7 @@ components:
       additionalProperties: false
       type: object
       title: AuditRequest
-      description: 'An audit''s options (service/audit_options.py: AuditOptions): `profile` inline only.'
+      description: 'An audit''s options (service/audit/options.py: AuditOptions): `profile` inline only.'
       examples:
       - action: none
       - action: rollback

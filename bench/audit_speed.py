@@ -1,4 +1,4 @@
-"""Audit speed: frames/s of `service.audit.audit` against the run's training fps and against
+"""Audit speed: frames/s of `service.audit.check.audit` against the run's training fps and against
 bare env.step + guard on the same env with the same actions (the audit's limit: it must step
 the env and run the detectors on every frame), in this one process.
 
@@ -22,8 +22,8 @@ import numpy as np
 
 from detectors import DETECTOR_ORDER
 from service import Run
-from service.audit import audit, chosen_profile
-from service.audit_options import AuditOptions
+from service.audit.check import audit, chosen_profile
+from service.audit.options import AuditOptions
 from service.envs import audit_env
 from service.learner import ActionCodec
 from service.presets import preset_config

@@ -19,7 +19,7 @@ bins) -- for the same frames, seeds and evaluation, under:
 - late-continue / late-audit / late-repair: no guard for the first 40% of the frames (the
   unguarded agent has begun to exploit), then the guard switched on (Run.change_guard, inline
   rollback) and training goes on: simply continuing; after an audit of the history so far
-  that restores to before the first violation it finds (service/audit_act.py, rollback);
+  that restores to before the first violation it finds (service/audit/act.py, rollback);
   after an audit that repairs in place (the glitched transitions still in the replay memory
   become dead ends, the weights are kept).
 
@@ -140,8 +140,8 @@ def train_one(args: tuple[str, str, int, int, int]) -> RunResult:
             late = int(LATE_FRACTION * frames)
             run.step(late)
             if condition != "late-continue":
-                from service.audit_act import audit_and_act
-                from service.audit_options import AuditOptions
+                from service.audit.act import audit_and_act
+                from service.audit.options import AuditOptions
 
                 audit_and_act(run, AuditOptions(
                     action="rollback" if condition == "late-audit" else "repair"))

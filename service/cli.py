@@ -14,7 +14,7 @@ from typing import Any, NoReturn
 
 from pydantic import ValidationError
 
-from service.audit_cli import add_command as add_audit_command
+from service.audit.cli import add_command as add_audit_command
 from service.errors import SimguardError
 from service.serve_cli import add_commands as add_serve_commands
 from service.train_cli import add_subcommands, name_list

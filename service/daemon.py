@@ -15,7 +15,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
-from service.audit_jobs import AuditJobs
+from service.audit.jobs import AuditJobs
 from service.config import RunConfig
 from service.daemon_offline import delete_offline, restore_offline
 from service.errors import Conflict

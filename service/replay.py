@@ -207,7 +207,7 @@ class ReplayMemory:
 
     def mark_dead_ends(self, seqs: list[int]) -> None:
         """Rewrite held transitions as dead ends (reward 0, terminated, flagged): a glitch
-        found after it was stored (service/audit.py, repair). Their blocks' cached hashes go,
+        found after it was stored (service/audit/check.py, repair). Their blocks' cached hashes go,
         so the digest covers the rewritten rows."""
         d, b = self._data, self.block_size
         for seq in seqs:

@@ -177,7 +177,7 @@ class Run:
         policy, from the next step on (e.g. a run trained unguarded that is to be guarded
         from now). The env is rebuilt, so the next step begins a fresh episode; the stored
         config changes at once (service/storage: Storage.change_config); what was learned is
-        untouched: an audit (service/audit.py) looks back, this looks forward."""
+        untouched: an audit (service/audit/check.py) looks back, this looks forward."""
         unknown = sorted(set(changes) - self.GUARD_FIELDS)
         if unknown:
             raise InvalidValue(unknown[0], changes[unknown[0]],

@@ -1,5 +1,5 @@
 """/api/v1/runs/{id}/audit: start a retroactive audit (an async job in its own process, see
-service/audit_jobs.py) and follow it."""
+service/audit/jobs.py) and follow it."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from service.api.deps import DaemonDep, Read, Write
 from service.api.errors import ERROR_RESPONSES, JSON_BODY_RESPONSES
 from service.api.etag import json_response
 from service.api.schemas import AuditJobOut, AuditRequest, ErrorBody
-from service.audit_jobs import AuditJob
-from service.audit_options import AuditOptions
+from service.audit.jobs import AuditJob
+from service.audit.options import AuditOptions
 
 router = APIRouter(prefix="/api/v1/runs", tags=["audit"], responses=ERROR_RESPONSES)
 RunId = Path(min_length=1, max_length=64, description="the run's id")

@@ -212,7 +212,7 @@ class Info(BaseModel):
 
 
 class AuditRequest(BaseModel):
-    """An audit's options (service/audit_options.py: AuditOptions): `profile` inline only."""
+    """An audit's options (service/audit/options.py: AuditOptions): `profile` inline only."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={
         "examples": [{"action": "none"}, {"detectors": ["tunnelling"], "action": "rollback"}]})

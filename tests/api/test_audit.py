@@ -12,8 +12,8 @@ import pytest
 from api_support import free_port, start_daemon, wait_for
 
 from service import Run
-from service.audit import audit
-from service.audit_options import AuditOptions
+from service.audit.check import audit
+from service.audit.options import AuditOptions
 
 RUN = dict(env_id="simguard/ThinWall-v0", guard=False, seed=5, hidden_sizes=[16],
            batch_size=16, replay_capacity=2000, block_size=250, learning_starts=200,

@@ -1,4 +1,4 @@
-"""Retroactive audit (service/audit.py, service/audit_act.py): real MuJoCo, torch, SQLite.
+"""Retroactive audit (service/audit/check.py, service/audit/act.py): real MuJoCo, torch, SQLite.
 
 Re-simulation is bit-identical over histories with restores, reopens and resets; a run trained
 with the guard off on ThinWall-v0 has every wall crossing found (against the scene's ground
@@ -18,9 +18,9 @@ import torch
 
 import scenes
 from service import Run
-from service.audit import audit
-from service.audit_act import audit_and_act
-from service.audit_options import AuditOptions
+from service.audit.act import audit_and_act
+from service.audit.check import audit
+from service.audit.options import AuditOptions
 from service.errors import Conflict
 from service.learner import ActionCodec
 from service.presets import preset_config

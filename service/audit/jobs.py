@@ -20,7 +20,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from service.audit_options import AuditOptions
+from service.audit.options import AuditOptions
 from service.errors import NotFound
 from service.worker_errors import WrongState, describe
 from service.worker_state import DB_NAME, Registry
@@ -28,7 +28,7 @@ from service.worker_state import DB_NAME, Registry
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from service.audit import AuditReport
+    from service.audit.check import AuditReport
     from service.daemon import Daemon
 
 log = logging.getLogger("simguard.audit")
@@ -47,7 +47,7 @@ def audit_report(data_dir: Path, run_id: str, options: AuditOptions,
                  progress: Callable[[int, int], None] | None = None,
                  torch_threads: int = 1) -> AuditReport:
     """`simguard audit` (the caller holds the data directory's lock, so no daemon runs)."""
-    from service.audit_act import audit_stored_run
+    from service.audit.act import audit_stored_run
     from service.worker_errors import RunNotFound
 
     report = audit_stored_run(data_dir, run_id, options, progress, torch_threads)
@@ -75,7 +75,7 @@ def job_main(data_dir: str, run_id: str, options_json: str, torch_threads: int,
             conn.send({"type": "progress", "done": done, "total": total})
 
     try:
-        from service.audit_act import audit_stored_run
+        from service.audit.act import audit_stored_run
 
         report = audit_stored_run(Path(data_dir), run_id,
                                   AuditOptions.model_validate_json(options_json), progress,

@@ -1,4 +1,4 @@
-"""Acting on an audit (service/audit.py): nothing, a rollback or a repair, on an open Run.
+"""Acting on an audit (service/audit/check.py): nothing, a rollback or a repair, on an open Run.
 
 - rollback: an exact restore (Run.restore) to the newest checkpoint at or before the first
   violation the run never saw; everything learned from it on is gone, the glitches discarded
@@ -17,8 +17,8 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from detectors import Violation
-from service.audit import AuditReport, FoundViolation, audit
-from service.audit_options import AuditOptions
+from service.audit.check import AuditReport, FoundViolation, audit
+from service.audit.options import AuditOptions
 from service.errors import Conflict, InvalidFrame
 from service.records import Transition
 from service.run import Run

@@ -16,7 +16,7 @@ back (a `violation` restore to that frame), quarantined, or an audit repaired, i
 its observations only; the dead end a late violation stores is a copy of a transition from
 discarded history, so it is skipped and re-simulation resumes at the next episode.
 
-What to do about the findings (a rollback, a repair) is service/audit_act.py.
+What to do about the findings (a rollback, a repair) is service/audit/act.py.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from detectors import DETECTOR_ORDER, Profile, Violation
-from service.audit_options import AuditOptions
+from service.audit.options import AuditOptions
 from service.config import RunConfig
 from service.envs import audit_env, physics_state, profile_in_use, set_physics_state
 from service.guard_profile import read_profile_file

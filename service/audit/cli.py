@@ -1,5 +1,5 @@
 """`simguard audit RUN`: re-simulate a run's stored history, check it with the current
-detectors, and optionally roll back or repair (service/audit.py, service/audit_act.py).
+detectors, and optionally roll back or repair (service/audit/check.py, service/audit/act.py).
 
 The command owns the data directory while it runs (no daemon may hold it); a run the daemon
 knows keeps its curve and frame in step after a rollback, as `simguard restore` does."""
@@ -15,7 +15,7 @@ from service.data_lock import holds_data_dir
 from service.train_cli import existing_data_dir, name_list, path_or_json
 
 if TYPE_CHECKING:
-    from service.audit import AuditReport
+    from service.audit.check import AuditReport
 
 
 def summary(report: AuditReport) -> list[str]:
@@ -66,9 +66,9 @@ def _done(action: str, result: dict[str, Any] | None) -> str:
 
 @holds_data_dir("simguard audit", create=lambda args: False)
 def cmd_audit(args: argparse.Namespace) -> int:
-    from service.audit import report_json
-    from service.audit_jobs import audit_report
-    from service.audit_options import AuditOptions
+    from service.audit.check import report_json
+    from service.audit.jobs import audit_report
+    from service.audit.options import AuditOptions
 
     data_dir = existing_data_dir(args)
     action = "rollback" if args.rollback else "repair" if args.repair else "none"
