@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from service.daemon.registry import DB_NAME as DAEMON_DB
 from service.storage.db import DB_NAME as STORE_DB
-from service.worker_state import DB_NAME as DAEMON_DB
 
 LIVE = ("running", "paused")  # states in which the daemon has a worker holding the run
 # (state, error, deleted, last reported status) of a run the daemon has

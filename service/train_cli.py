@@ -212,7 +212,7 @@ def cmd_runs(args: argparse.Namespace) -> int:
 
 @holds_data_dir("simguard restore", create=lambda args: False)
 def cmd_restore(args: argparse.Namespace) -> int:
-    from service.daemon_offline import restore_report
+    from service.daemon.offline import restore_report
 
     r = restore_report(existing_data_dir(args), args.run, args.frame, args.mode)
     print(f"restored run {args.run} to frame {r['frame_after']} ({r['mode']}"

@@ -17,7 +17,7 @@ from service.api.body_limit import BodyLimit
 from service.api.content_type import RequireJson
 from service.api.run_view import RunViews
 from service.api.store_view import StoreView
-from service.daemon import Daemon, default_config
+from service.daemon.core import Daemon, default_config
 from service.data_lock import DataLock
 from service.settings import Settings
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.api.errors import from_service_error
-from service.worker_errors import BodyTooLarge
+from service.errors import BodyTooLarge
 
 # A streamed body over the limit is read on (not kept) up to this many times the limit, so
 # the 413 names its real size and a client that sends all before it reads gets the answer.

@@ -14,9 +14,9 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from service.api.run_view import RunViews
 from service.api.store_view import StoreView
-from service.daemon import Daemon
+from service.daemon.core import Daemon
+from service.errors import Unauthorized
 from service.settings import Settings
-from service.worker_errors import Unauthorized
 
 bearer = HTTPBearer(auto_error=False, description="SIMGUARD_API_TOKEN, when the daemon has one")
 

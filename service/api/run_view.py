@@ -10,10 +10,10 @@ from service.api.etag import etag_of
 from service.api.schemas import CheckpointSummary, GuardOut, ReplayWindow, RunOut
 from service.api.store_view import StoreView
 from service.config import RunConfig
-from service.daemon import Daemon
+from service.daemon.core import Daemon
+from service.daemon.registry import RunRecord
 from service.envs import profile_in_use
-from service.worker_errors import RunNotFound
-from service.worker_state import RunRecord
+from service.errors import RunNotFound
 
 
 def guard_out(config: RunConfig) -> GuardOut | None:

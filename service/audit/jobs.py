@@ -21,15 +21,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from service.audit.options import AuditOptions
-from service.errors import NotFound
-from service.worker_errors import WrongState, describe
-from service.worker_state import DB_NAME, Registry
+from service.daemon.registry import DB_NAME, Registry
+from service.errors import NotFound, WrongState, describe
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
     from service.audit.check import AuditReport
-    from service.daemon import Daemon
+    from service.daemon.core import Daemon
 
 log = logging.getLogger("simguard.audit")
 
@@ -48,7 +47,7 @@ def audit_report(data_dir: Path, run_id: str, options: AuditOptions,
                  torch_threads: int = 1) -> AuditReport:
     """`simguard audit` (the caller holds the data directory's lock, so no daemon runs)."""
     from service.audit.act import audit_stored_run
-    from service.worker_errors import RunNotFound
+    from service.errors import RunNotFound
 
     report = audit_stored_run(data_dir, run_id, options, progress, torch_threads)
     if (data_dir / DB_NAME).exists():

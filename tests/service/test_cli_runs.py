@@ -12,8 +12,8 @@ from service_support import small_config
 
 from service import Run
 from service.api.app import create_app
+from service.daemon.registry import Registry
 from service.settings import Settings
-from service.worker_state import Registry
 
 RUNS = "/api/v1/runs"
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
+from service.daemon.summary import ViolationSummary
 from service.presets import preset_config
 from service.run import Run
-from service.worker_summary import ViolationSummary
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = """
@@ -55,7 +55,7 @@ def test_text_lines_carry_the_run() -> None:
 
 
 def test_nothing_configures_logging_at_import() -> None:
-    code = ("import logging, service.serve_cli, service.daemon, service.worker; "
+    code = ("import logging, service.serve_cli, service.daemon.core, service.daemon.worker; "
             "assert not logging.getLogger().handlers, logging.getLogger().handlers")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=60)
 

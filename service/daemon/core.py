@@ -17,15 +17,14 @@ from typing import Any
 
 from service.audit.jobs import AuditJobs
 from service.config import RunConfig
-from service.daemon_offline import delete_offline, restore_offline
-from service.errors import Conflict
+from service.daemon.budget import check_budget
+from service.daemon.handle import Handle, exit_reason
+from service.daemon.offline import delete_offline, restore_offline
+from service.daemon.registry import ACTIVE, Registry, RunRecord
+from service.daemon.worker import WorkerOptions, worker_main
+from service.errors import Conflict, RemoteError, TooMany, WrongState
 from service.presets import preset_config
 from service.settings import Settings
-from service.worker import WorkerOptions, worker_main
-from service.worker_budget import check_budget
-from service.worker_errors import RemoteError, TooMany, WrongState
-from service.worker_handle import Handle, exit_reason
-from service.worker_state import ACTIVE, Registry, RunRecord
 
 log = logging.getLogger("simguard.daemon")
 

@@ -8,9 +8,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from service.daemon.registry import DB_NAME, Registry
 from service.errors import NotFound
 from service.torch_threads import DEFAULT_TORCH_THREADS
-from service.worker_state import DB_NAME, Registry
 
 
 def restore_offline(data_dir: Path, registry: Registry, run_id: str, frame: int,
@@ -29,8 +29,8 @@ def restore_report(data_dir: Path, run_id: str, frame: int, mode: str | None) ->
     """`simguard restore` (the caller holds the data directory's lock, so no daemon runs): a
     run the daemon has is restored as the daemon would (its curve and frame follow), any
     other run in its store alone."""
+    from service.errors import RunNotFound
     from service.run import Run
-    from service.worker_errors import RunNotFound
 
     if (data_dir / DB_NAME).exists():
         registry = Registry(data_dir)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from service.worker_errors import RunNotFound
+from service.errors import RunNotFound
 
 DB_NAME = "daemon.db"
 SCHEMA = """

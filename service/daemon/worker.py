@@ -17,10 +17,9 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from service.errors import Conflict
+from service.daemon.summary import ViolationSummary
+from service.errors import Conflict, describe
 from service.logs import LogFormat, configure_logging
-from service.worker_errors import describe
-from service.worker_summary import ViolationSummary
 
 if TYPE_CHECKING:
     from service.views import Progress
