@@ -24,6 +24,7 @@ from service.detection import records as guard_records
 from service.detection.process import DeferredDetector, LateFinding, lag_summary
 from service.envs import make_env, physics_state, resolve_guard, set_physics_state
 from service.errors import InvalidValue
+from service.history import Progress, StoredViolation, read_restores, read_violations
 from service.learner import ActionCodec, Learner
 from service.learning_state import LearningState
 from service.records import RepairReport, Transition
@@ -42,7 +43,6 @@ from service.state import Counters, Generators
 from service.storage import Commit, Drop, Storage
 from service.storage.retention import enforce_retention
 from service.torch_threads import DEFAULT_TORCH_THREADS, set_torch_threads
-from service.views import Progress, StoredViolation, read_restores, read_violations
 
 # checkpoint tensors holding the guard records not yet checked (deferred detection)
 UNCHECKED = "unchecked."

@@ -15,8 +15,8 @@ from fastapi.staticfiles import StaticFiles
 from service.api import errors, routes_audit, routes_ops, routes_records, routes_runs
 from service.api.body_limit import BodyLimit
 from service.api.content_type import RequireJson
-from service.api.run_view import RunViews
-from service.api.store_view import StoreView
+from service.api.run_payload import RunViews
+from service.api.store_queries import StoreView
 from service.daemon.core import Daemon, default_config
 from service.data_lock import DataLock
 from service.settings import Settings

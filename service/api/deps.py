@@ -12,8 +12,8 @@ from typing import Annotated
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from service.api.run_view import RunViews
-from service.api.store_view import StoreView
+from service.api.run_payload import RunViews
+from service.api.store_queries import StoreView
 from service.daemon.core import Daemon
 from service.errors import Unauthorized
 from service.settings import Settings

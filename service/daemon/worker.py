@@ -22,7 +22,7 @@ from service.errors import Conflict, describe
 from service.logs import LogFormat, configure_logging
 
 if TYPE_CHECKING:
-    from service.views import Progress
+    from service.history import Progress
 
 PR_SET_PDEATHSIG = 1
 OPEN_RETRY_S = 15.0  # a killed predecessor may hold the run's lock for a moment

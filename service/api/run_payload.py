@@ -8,7 +8,7 @@ from dataclasses import asdict
 from detectors import DETECTOR_ORDER
 from service.api.etag import etag_of
 from service.api.schemas import CheckpointSummary, GuardOut, ReplayWindow, RunOut
-from service.api.store_view import StoreView
+from service.api.store_queries import StoreView
 from service.config import RunConfig
 from service.daemon.core import Daemon
 from service.daemon.registry import RunRecord

@@ -10,9 +10,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from service.history import read_restores
 from service.restore.report import RestoreReport
 from service.storage.db import DB_NAME
-from service.views import read_restores
 
 VIOLATION_COLS = ("id", "frame", "episode", "detector", "severity", "message", "evidence",
                   "action", "restore_id", "created")

@@ -1,4 +1,5 @@
-"""Read-side records of a run: its progress, stored violations and restores."""
+"""A run's history as typed records: its progress, and the violations and restores its store
+recorded (read from SQLite, never written here)."""
 
 from __future__ import annotations
 
