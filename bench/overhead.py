@@ -18,15 +18,18 @@ import numpy as np
 
 
 def measure_overhead(make_env: Callable[[], gym.Env], blocks: int, block_steps: int,
-                     seed: list[int], config: Any = None, label: str = "") -> dict[str, Any]:
+                     seed: list[int], config: Any = None, label: str = "",
+                     baseline_config: Any = None) -> dict[str, Any]:
     """Guard vs raw env.step time on the same actions and reset seeds, interleaved in blocks
     (the order alternates per block so that drift hits both alike); median over blocks.
 
     `make_env` is called twice (raw, and the env the guard wraps); trajectories are checked
-    bit-identical at the end of every block."""
+    bit-identical at the end of every block. With `baseline_config` the "raw" env is guarded
+    too, with that config: the cost of what `config` adds over it."""
     from detectors import PhysicsGuard  # the library under test; imported where it is used
 
-    raw, guarded = make_env(), PhysicsGuard(make_env(), config)
+    raw = make_env() if baseline_config is None else PhysicsGuard(make_env(), baseline_config)
+    guarded = PhysicsGuard(make_env(), config)
     rng = np.random.default_rng(seed)
     low, high = raw.action_space.low, raw.action_space.high
     reset_seeds = [int(s) for s in rng.integers(2**31, size=blocks * block_steps + 1)]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, SupportsFloat
@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from detectors.capsule import KEPT_CAPSULES, Capsule, StateRing
 from detectors.energy import CONSISTENCY_RATIO, EnergyConfig, energy
 from detectors.findings import (
     DETECTOR_ORDER,
@@ -56,6 +57,10 @@ class GuardConfig:
     # `info["guard_record"]` carries what the detectors need, for a `RecordChecker` elsewhere
     # (another process) to check later, and there is no `info["violations"]`.
     inline: bool = True
+    # Violation capsules (detectors/capsule.py, inline detection only): the states of this many
+    # steps before a violating step and after it; 0 and 0: no ring, no capsules.
+    capsule_before: int = 30
+    capsule_after: int = 10
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -66,6 +71,14 @@ class GuardConfig:
         if not (isinstance(self.min_severity, int | float) and self.min_severity >= 1.0):
             raise ValueError(
                 f"GuardConfig.min_severity must be a number >= 1, got {self.min_severity!r}")
+        for name in ("capsule_before", "capsule_after"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 0):
+                raise ValueError(f"GuardConfig.{name} must be an int >= 0, got {value!r}")
+
+    @property
+    def capsules(self) -> bool:
+        return self.inline and (self.capsule_before > 0 or self.capsule_after > 0)
 
 
 def env_id_of(env: gym.Env) -> str | None:
@@ -83,6 +96,11 @@ def mujoco_parts(env: gym.Env) -> tuple[Any, Any, int]:
             f"{type(base).__name__} has model={type(model).__name__}, data={type(data).__name__}"
         )
     return model, data, int(getattr(base, "frame_skip", 1))
+
+
+def _action_size(space: gym.Space[Any]) -> int:
+    shape = getattr(space, "shape", None)
+    return int(np.prod(shape)) if shape else 1
 
 
 def _doubles(values: Any) -> NDArray[np.float64]:
@@ -350,10 +368,45 @@ class PhysicsGuard(gym.Wrapper):
         self.frame = 0
         self.snapshot: Snapshot | None = None
         self.counts: Counter[str] = Counter()
+        cfg = self.guard_config
+        self.ring = StateRing(model, data, cfg.capsule_before, cfg.capsule_after,
+                              _action_size(env.action_space), env_id) if cfg.capsules else None
+        self._taken: deque[Capsule] = deque(maxlen=KEPT_CAPSULES)
 
     @property
     def profile(self) -> Profile:
         return self.suite.profile
+
+    def capsule(self, violation: Violation) -> Capsule:
+        """The capsule of `violation`'s step: complete once `capsule_after` more steps ran,
+        incomplete when a reset ended it first or while it is still collecting (then as far as
+        it got); one of the newest KEPT_CAPSULES finished ones."""
+        if self.ring is None:
+            raise LookupError("this guard keeps no capsules (GuardConfig.capsule_before and "
+                              "capsule_after are 0, or detection is deferred)")
+        for c in reversed((*self._taken, *self.ring.finished)):
+            if c.frame == violation.frame:
+                return c
+        found = self.ring.peek(violation.frame)
+        if found is None:
+            kept = sorted(c.frame for c in (*self._taken, *self.ring.finished))
+            raise LookupError(f"violation.frame={violation.frame}: no capsule of that step "
+                              f"(kept: frames {kept})")
+        return found
+
+    def take_capsules(self) -> list[Capsule]:
+        """The capsules finished since the last call (they stay findable by `capsule`)."""
+        if self.ring is None or not self.ring.finished:
+            return []
+        done = list(self.ring.finished)
+        self.ring.finished.clear()
+        self._taken.extend(done)
+        return done
+
+    def end_capsules(self) -> None:
+        """Finish the open capsules as they are (the run or the episode ends)."""
+        if self.ring is not None:
+            self.ring.close_open()
 
     def checker(self) -> RecordChecker:
         """A checker for this guard's records (deferred detection)."""
@@ -363,6 +416,8 @@ class PhysicsGuard(gym.Wrapper):
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self.snapshot = self._reader.read(self.frame, after_reset=True)
+        if self.ring is not None:
+            self.ring.reset()
         if self.guard_config.inline:
             info["violations"] = []
         else:
@@ -373,6 +428,8 @@ class PhysicsGuard(gym.Wrapper):
         """Take MjData as it is now (put there by mj_setState) as the state the next step is
         compared with, as after a reset."""
         self.snapshot = self._reader.read(self.frame, after_reset=True)
+        if self.ring is not None:
+            self.ring.reset()
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         fused = self._reader.closes_meter  # the native read closes the metered step
@@ -392,8 +449,13 @@ class PhysicsGuard(gym.Wrapper):
             return obs, reward, terminated, truncated, info
         cur, failed = self._reader.read_tested(self.frame)
         found = self.suite.run_tested(self.snapshot, cur, failed, action, obs, reward)
+        ring = self.ring
+        if ring is not None:
+            ring.push(action)
         if found:
             self.counts.update(v.detector for v in found)
+            if ring is not None:
+                ring.open(self.frame, tuple(found))
         self.snapshot = cur
         self.frame += 1
         info["violations"] = found

@@ -1,0 +1,229 @@
+"""Violation capsules: the physics around a violation, kept so that it can be replayed.
+
+The guard keeps the states of the last `before` steps in a preallocated ring (one
+mj_getState into a ring row and one action copy per step, nothing else on clean steps). A
+violating step opens a capsule with the ring's rows; the next `after` steps are appended to
+it; then it is complete. A reset ends the open capsules early (`complete` False).
+
+The state is MuJoCo's full physics (mjSTATE_FULLPHYSICS) plus the solver's warm start:
+without the warm start the first re-simulated step of a model with contacts (Hopper-v5)
+differs in the last bits, because the constraint solver starts from another guess.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from detectors.findings import Violation
+
+# finished capsules a guard keeps for `PhysicsGuard.capsule` (the service takes them as they
+# finish and stores its own)
+KEPT_CAPSULES = 64
+CAPSULE_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART)
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """The window around one violating step.
+
+    `states[0]` is the state before the window's first step, `states[i]` the state after
+    `actions[i - 1]`; `at` indexes `actions` at the violating step (frame `frame`)."""
+
+    frame: int
+    at: int
+    spec: int
+    states: NDArray[np.float64]  # (steps + 1, state size)
+    actions: NDArray[np.float64]  # (steps, action size)
+    violations: tuple[Violation, ...]
+    complete: bool
+    env_id: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.states.ndim != 2 or self.actions.ndim != 2 or \
+                len(self.states) != len(self.actions) + 1:
+            raise ValueError(f"Capsule.states must have one row more than Capsule.actions, "
+                             f"got states {self.states.shape}, actions {self.actions.shape}")
+        if not 0 <= self.at < len(self.actions):
+            raise ValueError(f"Capsule.at={self.at} must index actions "
+                             f"(0..{len(self.actions) - 1})")
+
+    @property
+    def steps(self) -> int:
+        return len(self.actions)
+
+    @property
+    def first_frame(self) -> int:
+        """The frame of the window's first step."""
+        return self.frame - self.at
+
+    @property
+    def after(self) -> int:
+        """Steps recorded after the violating one."""
+        return self.steps - self.at - 1
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """The first state element a re-simulation did not reproduce bit for bit."""
+
+    step: int  # index into Capsule.actions
+    frame: int
+    element: int  # index into the state vector
+    name: str  # e.g. "QVEL[3]"
+    stored: float
+    replayed: float
+
+    def __str__(self) -> str:
+        return (f"frame {self.frame} (step {self.step}): {self.name} stored {self.stored!r}, "
+                f"replayed {self.replayed!r}")
+
+
+class _Open:
+    """A capsule still collecting its after-steps."""
+
+    __slots__ = ("actions", "at", "frame", "remaining", "states", "violations")
+
+    def __init__(self, frame: int, states: list[NDArray[np.float64]],
+                 actions: list[NDArray[np.float64]], violations: tuple[Violation, ...],
+                 remaining: int) -> None:
+        self.frame, self.states, self.actions = frame, states, actions
+        self.at = len(actions) - 1
+        self.violations, self.remaining = violations, remaining
+
+
+class StateRing:
+    """The states after the last `before + 1` steps and the one before them, their actions,
+    and the capsules being collected."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, before: int, after: int,
+                 action_size: int, env_id: str | None) -> None:
+        if before < 0 or after < 0:
+            raise ValueError(f"capsule_before and capsule_after must be >= 0, got "
+                             f"{before} and {after}")
+        self.model, self.data, self.after, self.env_id = model, data, after, env_id
+        size = mujoco.mj_stateSize(model, CAPSULE_STATE)
+        # `before` steps, the violating one, and the state the first of them began from
+        self.states = np.zeros((before + 2, size))
+        self.actions = np.zeros((before + 2, action_size))
+        # row views made once: indexing a row each step would cost a view per step
+        self._state_rows = list(self.states)
+        self._action_rows = list(self.actions)
+        self._head = 0
+        self._count = 0
+        self._open: list[_Open] = []
+        self.finished: deque[Capsule] = deque(maxlen=KEPT_CAPSULES)
+
+    def reset(self) -> None:
+        """A new episode: the state now begins the ring; open capsules end here."""
+        self.close_open()
+        mujoco.mj_getState(self.model, self.data, self._state_rows[0], CAPSULE_STATE)
+        self._head, self._count = 1 % len(self._state_rows), 1
+
+    def push(self, action: Any) -> None:
+        """The state after a step taken with `action` (the hot path: one copy each)."""
+        i = self._head
+        mujoco.mj_getState(self.model, self.data, self._state_rows[i], CAPSULE_STATE)
+        np.copyto(self._action_rows[i], action)
+        self._head = i + 1 if i + 1 < len(self._state_rows) else 0
+        if self._count < len(self._state_rows):
+            self._count += 1
+        if self._open:
+            self._extend(i)
+
+    def _extend(self, i: int) -> None:
+        still = []
+        for c in self._open:
+            c.states.append(self.states[i].copy())
+            c.actions.append(self.actions[i].copy())
+            c.remaining -= 1
+            if c.remaining > 0:
+                still.append(c)
+            else:
+                self.finished.append(self._capsule(c, complete=True))
+        self._open = still
+
+    def open(self, frame: int, violations: tuple[Violation, ...]) -> None:
+        """A violating step (the newest ring row) opens a capsule."""
+        n, cap = self._count, len(self._state_rows)
+        order = [(self._head - n + k) % cap for k in range(n)]
+        states = [self.states[j].copy() for j in order]
+        # the oldest row's action is not part of the window: its state is the start
+        actions = [self.actions[j].copy() for j in order[1:]]
+        if not actions:  # no state before the step (the ring saw no reset): nothing to replay
+            return
+        c = _Open(frame, states, actions, violations, self.after)
+        if self.after == 0:
+            self.finished.append(self._capsule(c, complete=True))
+        else:
+            self._open.append(c)
+
+    def close_open(self) -> None:
+        """The episode or run ends: the open capsules are finished as they are."""
+        self.finished.extend(self._capsule(c, complete=False) for c in self._open)
+        self._open = []
+
+    def peek(self, frame: int) -> Capsule | None:
+        """The open capsule of `frame` as collected so far, if there is one."""
+        for c in self._open:
+            if c.frame == frame:
+                return self._capsule(c, complete=False)
+        return None
+
+    def _capsule(self, c: _Open, complete: bool) -> Capsule:
+        return Capsule(c.frame, c.at, CAPSULE_STATE, np.stack(c.states), np.stack(c.actions),
+                       c.violations, complete, self.env_id)
+
+
+def state_names(model: mujoco.MjModel, spec: int) -> list[str]:
+    """A name per element of a state vector of `spec` (mj_getState's order: by bit)."""
+    names: list[str] = []
+    members = mujoco.mjtState.__members__
+    for bit in range(int(members["mjNSTATE"])):
+        if spec & (1 << bit):
+            label = next(k for k, v in members.items() if int(v) == 1 << bit)
+            names += [f"{label.removeprefix('mjSTATE_')}[{j}]"
+                      for j in range(mujoco.mj_stateSize(model, 1 << bit))]
+    return names
+
+
+def env_action(space: gym.Space[Any], row: NDArray[np.float64]) -> Any:
+    """A stored action row as the env takes it."""
+    if isinstance(space, gym.spaces.Discrete):
+        return int(row[0])
+    shape = getattr(space, "shape", None) or row.shape
+    return row.reshape(shape)
+
+
+def resimulate(env: gym.Env, capsule: Capsule) -> Mismatch | None:
+    """Step `env` (a fresh env of the capsule's model) from the capsule's first state with its
+    actions; the first element that differs from the stored states, or None when every state
+    is reproduced bit for bit."""
+    base = env.unwrapped
+    model, data = base.model, base.data
+    size = mujoco.mj_stateSize(model, capsule.spec)
+    if size != capsule.states.shape[1]:
+        raise ValueError(f"capsule states have {capsule.states.shape[1]} elements, this env's "
+                         f"model {size}: not the capsule's model")
+    mujoco.mj_setState(model, data, capsule.states[0], capsule.spec)
+    # what an env's step reads before stepping (positions for a reward) is of this state
+    mujoco.mj_forward(model, data)
+    now = np.empty(size)
+    names: list[str] | None = None
+    for k, row in enumerate(capsule.actions):
+        base.step(env_action(base.action_space, row))
+        mujoco.mj_getState(model, data, now, capsule.spec)
+        stored = capsule.states[k + 1]
+        differ = now.view(np.uint64) != stored.view(np.uint64)
+        if differ.any():
+            e = int(np.argmax(differ))
+            names = names or state_names(model, capsule.spec)
+            return Mismatch(k, capsule.first_frame + k, e, names[e], float(stored[e]),
+                            float(now[e]))
+    return None
