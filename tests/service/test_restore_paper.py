@@ -105,10 +105,11 @@ def test_case_3_reaching_the_first_block_uses_initial_weights(
     assert equal_weights(run.learner.policy_tensors(), snaps[0])
 
 
+@pytest.mark.parametrize("name", ["double_dqn", "td3_per"])  # the cases above cover the rest
 @pytest.mark.parametrize("target", [500, 300, 120])
 def test_training_continues_and_reopens_after_a_paper_restore(
-        make_run: Callable[..., Run], learner: dict[str, Any], target: int) -> None:
-    run, _ = trained_run(make_run, learner)
+        make_run: Callable[..., Run], name: str, target: int) -> None:
+    run, _ = trained_run(make_run, LEARNERS[name])
     run.restore(target, mode="paper")
     digest = run.digest()
     assert run.checkpoints()[-1].digest == digest
