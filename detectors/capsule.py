@@ -26,6 +26,9 @@ from detectors.findings import Violation
 # finished capsules a guard keeps for `PhysicsGuard.capsule` (the service takes them as they
 # finish and stores its own)
 KEPT_CAPSULES = 64
+# GuardConfig's window: steps kept before a violating step and recorded after it
+CAPSULE_BEFORE = 30
+CAPSULE_AFTER = 10
 CAPSULE_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART)
 
 

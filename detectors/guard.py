@@ -12,7 +12,13 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from detectors.capsule import KEPT_CAPSULES, Capsule, StateRing
+from detectors.capsule import (
+    CAPSULE_AFTER,
+    CAPSULE_BEFORE,
+    KEPT_CAPSULES,
+    Capsule,
+    StateRing,
+)
 from detectors.energy import CONSISTENCY_RATIO, EnergyConfig, energy
 from detectors.findings import (
     DETECTOR_ORDER,
@@ -59,8 +65,8 @@ class GuardConfig:
     inline: bool = True
     # Violation capsules (detectors/capsule.py, inline detection only): the states of this many
     # steps before a violating step and after it; 0 and 0: no ring, no capsules.
-    capsule_before: int = 30
-    capsule_after: int = 10
+    capsule_before: int = CAPSULE_BEFORE
+    capsule_after: int = CAPSULE_AFTER
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -404,9 +410,11 @@ class PhysicsGuard(gym.Wrapper):
         return done
 
     def end_capsules(self) -> None:
-        """Finish the open capsules as they are (the run or the episode ends)."""
+        """Finish the open capsules as they are and begin the ring again at the state now:
+        the run ends, or the physics was put into another state (mj_setState) that a window
+        reaching back across it could not replay."""
         if self.ring is not None:
-            self.ring.close_open()
+            self.ring.reset()
 
     def checker(self) -> RecordChecker:
         """A checker for this guard's records (deferred detection)."""

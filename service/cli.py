@@ -15,6 +15,7 @@ from typing import Any, NoReturn
 from pydantic import ValidationError
 
 from service.audit.cli import add_command as add_audit_command
+from service.capsule.cli import add_command as add_capsule_command
 from service.errors import SimguardError
 from service.serve_cli import add_commands as add_serve_commands
 from service.train_cli import add_subcommands, name_list
@@ -67,6 +68,7 @@ def build_parser(train_flags: bool = True) -> argparse.ArgumentParser:
     add_subcommands(sub, config_flags=train_flags)
     add_serve_commands(sub)
     add_audit_command(sub)
+    add_capsule_command(sub)
     return parser
 
 

@@ -99,6 +99,10 @@ class RunConfig(BaseModel):
     detection: Detection = "inline"
     detection_lag: int = Field(default=500, ge=1, le=100_000)
     retention_bytes: int = Field(default=1 << 30, ge=1 << 16)
+    # Violation capsules (the physics of the 30 steps before a violating step and 10 after,
+    # service/storage/capsules.py): the newest this many are kept, within a quarter of
+    # retention_bytes; 0: none are stored and the guard keeps no ring.
+    capsule_max: int = Field(default=100, ge=0, le=1_000_000)
 
     @field_validator("hidden_sizes")
     @classmethod

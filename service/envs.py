@@ -18,6 +18,7 @@ import numpy as np
 import scenes
 from detectors import DETECTOR_ORDER, GuardConfig, PhysicsGuard, Profile, shipped_profile
 from detectors.calibrate import calibrate
+from detectors.capsule import CAPSULE_AFTER, CAPSULE_BEFORE
 from service.config import RunConfig
 from service.errors import InvalidValue
 from service.guard_profile import read_profile_file, with_source
@@ -45,6 +46,11 @@ def _raw_env(config: RunConfig) -> gym.Env:
         env.close()
         raise InvalidValue("env_id", config.env_id, "needs a Box observation space")
     return env
+
+
+def replay_env(config: RunConfig) -> gym.Env:
+    """The run's env without a guard: what re-simulates its stored physics (a capsule)."""
+    return _raw_env(config)
 
 
 def _guard_on(config: RunConfig, mujoco_env: bool) -> bool:
@@ -131,9 +137,12 @@ def make_env(config: RunConfig) -> tuple[gym.Env, PhysicsGuard | None]:
         raise InvalidValue("restore_new_episode", False,
                            f"continuing an episode needs a MuJoCo env, {config.env_id} is not")
     if guard_on:
+        # no capsules stored: no ring either
+        before, after = (CAPSULE_BEFORE, CAPSULE_AFTER) if config.capsule_max else (0, 0)
         guard = PhysicsGuard(env, GuardConfig(profile=profile_in_use(config),
                                               detectors=config.guard_detectors or DETECTOR_ORDER,
-                                              inline=config.detection == "inline"))
+                                              inline=config.detection == "inline",
+                                              capsule_before=before, capsule_after=after))
         return guard, guard
     return env, None
 
@@ -146,7 +155,9 @@ def audit_env(config: RunConfig, profile: Profile | None,
     if not is_mujoco(env):
         env.close()
         raise InvalidValue("env_id", config.env_id, "an audit re-simulates MuJoCo envs only")
-    return PhysicsGuard(env, GuardConfig(profile=profile, detectors=detectors, inline=True))
+    # an audit stores no capsules: no ring
+    return PhysicsGuard(env, GuardConfig(profile=profile, detectors=detectors, inline=True,
+                                         capsule_before=0, capsule_after=0))
 
 
 def physics_state(env: gym.Env) -> np.ndarray:

@@ -56,6 +56,24 @@ class CorruptFile(SimguardError):
         self.path = str(path)
 
 
+class CapsuleNotFound(NotFound):
+    """No stored capsule for a violation (none kept, or the violation does not exist)."""
+
+    def __init__(self, run_id: str, violation_id: int, reason: str) -> None:
+        super().__init__(f"violation_id={violation_id!r} of run {run_id}: {reason}")
+        self.field, self.value = "violation_id", violation_id
+
+
+class RenderingUnavailable(SimguardError):
+    """Rendering a capsule needs what this machine lacks (an optional extra, a GL backend)."""
+
+    http_status = 503
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(f"rendering is not available here: {reason}")
+        self.field, self.value = "render", None
+
+
 class UnsupportedMediaType(SimguardError):
     """A request body in a format the API does not read (it reads JSON only)."""
 

@@ -19,6 +19,7 @@ import torch
 
 from detectors import Violation
 from service import checkpoint
+from service.capsule.keep import keep_finished
 from service.config import RunConfig
 from service.detection import records as guard_records
 from service.detection.process import DeferredDetector, LateFinding, lag_summary
@@ -160,7 +161,12 @@ class Run:
             if self.detector is not None:  # every frame checked before the state is committed
                 self._act_on_late(self.detector.drain())
         finally:
-            if self.frame not in self.storage.checkpoints or self._metrics or self._violations:
+            kept = 0
+            if self.guard is not None:  # the capsules still collecting end with the run
+                self.guard.end_capsules()
+                kept = keep_finished(self.storage, self.guard)
+            if self.frame not in self.storage.checkpoints or self._metrics or self._violations \
+                    or kept:
                 self._checkpoint("close")
             if self.detector is not None:
                 self.detector.close()
@@ -199,6 +205,9 @@ class Run:
             raise
         if self.detector is not None:
             self.detector.close()
+        if self.guard is not None:
+            self.guard.end_capsules()
+            keep_finished(self.storage, self.guard)
         self.env.close()
         self.env, self.guard, self.detector = env, guard, detector
         self.config = config
@@ -244,6 +253,8 @@ class Run:
         if self.guard is not None:
             self.guard.frame = frame  # violations then carry the run's frame
         next_obs, reward, terminated, truncated, info = self.env.step(self.learner.to_env(action))
+        if self.guard is not None:
+            keep_finished(self.storage, self.guard)
         if self.detector is not None:
             self.detector.submit(frame, info["guard_record"])
         t = Transition(self.obs, action, float(reward), np.asarray(next_obs, np.float32),
@@ -407,7 +418,7 @@ class Run:
                                    self._violations, self._quarantine,
                                    episodes=self._episodes))
         self._metrics, self._violations, self._quarantine, self._episodes = [], [], [], []
-        enforce_retention(self.storage, self.config.retention_bytes)
+        enforce_retention(self.storage, self.config.retention_bytes, self.config.capsule_max)
 
     def put_checkpoint(self, reason: str) -> None:
         """Write the checkpoint file of the state now; its row is committed by the caller."""
@@ -439,6 +450,8 @@ class Run:
         if self.state.needs_reset or loaded.obs is None:
             return
         set_physics_state(self.env, loaded.physics, loaded.episode.length)
+        if self.guard is not None:  # the physics jumped: no capsule window reaches across
+            self.guard.end_capsules()
         self.obs = loaded.obs
 
     # --- inspection and restore -------------------------------------------------------------

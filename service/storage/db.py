@@ -44,6 +44,11 @@ CREATE TABLE IF NOT EXISTS quarantine (
 CREATE TABLE IF NOT EXISTS episodes (
     run_id TEXT NOT NULL, episode INTEGER NOT NULL, first_frame INTEGER NOT NULL,
     seed INTEGER NOT NULL, PRIMARY KEY (run_id, episode));
+CREATE TABLE IF NOT EXISTS capsules (
+    run_id TEXT NOT NULL, violation_id INTEGER NOT NULL, frame INTEGER NOT NULL,
+    first_frame INTEGER NOT NULL, steps INTEGER NOT NULL, at INTEGER NOT NULL,
+    complete INTEGER NOT NULL, path TEXT NOT NULL, sha256 TEXT NOT NULL,
+    bytes INTEGER NOT NULL, PRIMARY KEY (run_id, violation_id));
 CREATE INDEX IF NOT EXISTS violations_run ON violations (run_id, frame);
 CREATE INDEX IF NOT EXISTS metrics_run ON metrics (run_id, frame);
 """

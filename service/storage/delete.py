@@ -18,7 +18,7 @@ from service.storage.db import DB_NAME, connect
 
 MARKER = "deleting"
 RUN_TABLES = ("checkpoints", "blocks", "weights", "violations", "restores", "metrics",
-              "quarantine", "episodes")
+              "quarantine", "episodes", "capsules")
 
 
 def _dir_bytes(root: Path) -> int:

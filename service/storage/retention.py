@@ -4,15 +4,17 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from service.storage import files
+from service.storage import capsules, files
 
 if TYPE_CHECKING:
     from service.storage.store import Storage
 
 
-def enforce_retention(st: Storage, budget: int) -> None:
-    """Drop the oldest checkpoints (never the newest) and the blocks and weight snapshots
-    only they needed, until the stored bytes fit the budget."""
+def enforce_retention(st: Storage, budget: int, capsule_max: int) -> None:
+    """Keep the newest `capsule_max` capsules within their share of the budget
+    (service/storage/capsules.py); then drop the oldest checkpoints (never the newest) and the
+    blocks and weight snapshots only they needed, until the stored bytes fit the budget."""
+    capsules.trim(st, capsule_max, budget)
     doomed: list[int] = []
     frames = sorted(st.checkpoints)
     total = st.total_bytes()

@@ -23,7 +23,7 @@ from typing import Any
 import torch
 
 from service.errors import Conflict, NotFound
-from service.storage import codec, files
+from service.storage import capsules, codec, files
 from service.storage.db import (
     DB_NAME,
     BlockRow,
@@ -148,8 +148,16 @@ class Storage:
             for p in (self.root / kind).iterdir():
                 if f"{kind}/{p.name}" not in known:
                     p.unlink()
+        capsules.remove_orphans(self)
 
     # --- writing files (rows pending until commit) ------------------------------------------
+
+    def write_file(self, kind: str, stem: str, data: bytes) -> FileRow:
+        """A file of another module's kind (capsules), its row to come with `add_pending`."""
+        return self._write(kind, stem, data)
+
+    def add_pending(self, kind: str, row: Any) -> None:
+        self._pending.append((kind, row))
 
     def _write(self, kind: str, stem: str, data: bytes) -> FileRow:
         rel = f"{kind}/{stem}-{secrets.token_hex(4)}"
@@ -213,7 +221,7 @@ class Storage:
     def total_bytes(self) -> int:
         rows: Iterable[Any] = [*self.checkpoints.values(), *self.blocks.values(),
                                *self.weights.values()]
-        return sum(r.file.bytes for r in rows)
+        return sum(r.file.bytes for r in rows) + capsules.capsule_bytes(self.conn, self.run_id)
 
     def restore_count(self) -> int:
         """Committed restores of this run (a restore's exploration seed depends on it)."""
@@ -241,6 +249,8 @@ class Storage:
                 if kind == "blocks":
                     q("INSERT OR REPLACE INTO blocks VALUES (?,?,?,?,?,?,?,?,?)",
                       (run, r.idx, r.seq_lo, r.seq_hi, r.frame_lo, r.frame_hi, *_f(r.file)))
+                elif kind == capsules.KIND:
+                    continue  # after the violations they show
                 elif kind == "weights":
                     q("INSERT OR REPLACE INTO weights VALUES (?,?,?,?,?)",
                       (run, r.idx, *_f(r.file)))
@@ -249,6 +259,9 @@ class Storage:
                       (run, r.frame, r.added, r.size, r.digest, *_f(r.file), r.reason,
                        time.time()))
             c.ids["violations"] = [self._insert_violation(*v) for v in c.violations]
+            unneeded = [self.root / r.file.path for kind, r in self._pending
+                        if kind == capsules.KIND
+                        and not capsules.insert_rows(self.conn, run, r)]
             q_ids = []
             if c.restore is not None and c.restore_violation is not None:
                 c.ids["restore_violation"] = c.ids["violations"][c.restore_violation]
@@ -278,7 +291,7 @@ class Storage:
             q("ROLLBACK")
             raise
         self._pending.clear()
-        files.unlink_quietly([*self._replaced, *dropped])
+        files.unlink_quietly([*self._replaced, *dropped, *unneeded])
         self._replaced.clear()
         return c
 
