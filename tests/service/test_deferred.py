@@ -147,6 +147,8 @@ def test_frames_unchecked_at_a_crash_are_checked_on_reopen(tmp_path: Path) -> No
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("frames", [130, 199, 201, 260, 333, 410, 499, 555, 620, 777])
+# killed after the second checkpoint (frame 200) or later: the unchecked frames then include
+# the first crossing of this seed's random exploration (frame 134)
+@pytest.mark.parametrize("frames", [201, 233, 260, 333, 410, 499, 555, 620, 777, 901])
 def test_sigkill_trials_with_deferred_detection(tmp_path: Path, frames: int) -> None:
     _kill_and_reopen(tmp_path, frames)
