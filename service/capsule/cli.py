@@ -18,6 +18,9 @@ def cmd_capsule(args: argparse.Namespace) -> int:
     if args.render is not None:
         # before mujoco is imported: its GL backend is chosen then (software EGL headless)
         os.environ.setdefault("MUJOCO_GL", "egl")
+        from service.capsule.render import check_output
+
+        check_output(Path(args.render))  # before the replay: a bad flag is told at once
     from service.capsule.replay import load, replay
 
     stored = load(existing_data_dir(args), args.run, args.violation_id)
