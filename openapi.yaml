@@ -983,6 +983,203 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+  /api/v1/runs/{run_id}/violations/{violation_id}/capsule:
+    get:
+      tags:
+      - capsules
+      summary: Capsule
+      operationId: capsule_api_v1_runs__run_id__violations__violation_id__capsule_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      - name: violation_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 9007199254740991
+          minimum: 1
+          title: Violation Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CapsuleOut'
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: rendering is not available on this server
+  /api/v1/runs/{run_id}/violations/{violation_id}/capsule/states:
+    get:
+      tags:
+      - capsules
+      summary: States
+      operationId: states_api_v1_runs__run_id__violations__violation_id__capsule_states_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      - name: violation_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 9007199254740991
+          minimum: 1
+          title: Violation Id
+      responses:
+        '200':
+          description: 'the capsule file, safetensors: `states` (steps + 1, state_size) and `actions`
+            (steps, action_size), float64'
+          content:
+            application/octet-stream: {}
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: rendering is not available on this server
+  /api/v1/runs/{run_id}/violations/{violation_id}/capsule/frames/{k}.png:
+    get:
+      tags:
+      - capsules
+      summary: Frame Png
+      operationId: frame_png_api_v1_runs__run_id__violations__violation_id__capsule_frames__k__png_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      - name: violation_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 9007199254740991
+          minimum: 1
+          title: Violation Id
+      - name: k
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 9007199254740991
+          minimum: 0
+          title: K
+      responses:
+        '200':
+          description: state k of the capsule, rendered
+          content:
+            image/png: {}
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: rendering is not available on this server
 components:
   schemas:
     AuditDivergence:
@@ -1239,6 +1436,90 @@ components:
       - message
       - seen
       title: AuditViolation
+    CapsuleOut:
+      properties:
+        run_id:
+          type: string
+          title: Run Id
+        violation_id:
+          type: integer
+          title: Violation Id
+        env_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Env Id
+        frame:
+          type: integer
+          title: Frame
+          description: the violating step
+        first_frame:
+          type: integer
+          title: First Frame
+          description: the window's first step
+        steps:
+          type: integer
+          title: Steps
+          description: 'steps in the window (states: one more)'
+        at:
+          type: integer
+          title: At
+          description: index of the violating step among the steps
+        complete:
+          type: boolean
+          title: Complete
+          description: 'false: the episode or run ended before the window'
+        state_spec:
+          type: integer
+          title: State Spec
+          description: mj_getState's spec of each state
+        state_size:
+          type: integer
+          title: State Size
+        action_size:
+          type: integer
+          title: Action Size
+        bytes:
+          type: integer
+          title: Bytes
+        sha256:
+          type: string
+          title: Sha256
+        violations:
+          items:
+            additionalProperties: true
+            type: object
+          type: array
+          title: Violations
+          description: the violating step's violations
+        states_url:
+          type: string
+          title: States Url
+          description: 'the capsule file (safetensors: states, actions)'
+        frame_url:
+          type: string
+          title: Frame Url
+          description: a rendered state, {k} from 0 to steps
+      type: object
+      required:
+      - run_id
+      - violation_id
+      - env_id
+      - frame
+      - first_frame
+      - steps
+      - at
+      - complete
+      - state_spec
+      - state_size
+      - action_size
+      - bytes
+      - sha256
+      - violations
+      - states_url
+      - frame_url
+      title: CapsuleOut
+      description: 'A violation''s capsule: the physics of the steps around it (detectors/capsule.py).'
     CheckpointList:
       properties:
         run_id:
@@ -1562,6 +1843,12 @@ components:
           minimum: 65536.0
           title: Retention Bytes
           default: 1073741824
+        capsule_max:
+          type: integer
+          maximum: 1000000.0
+          minimum: 0.0
+          title: Capsule Max
+          default: 100
         total_frames:
           anyOf:
           - type: integer
@@ -2148,6 +2435,12 @@ components:
           minimum: 65536.0
           title: Retention Bytes
           default: 1073741824
+        capsule_max:
+          type: integer
+          maximum: 1000000.0
+          minimum: 0.0
+          title: Capsule Max
+          default: 100
       additionalProperties: false
       type: object
       required:

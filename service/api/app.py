@@ -12,7 +12,14 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
-from service.api import errors, routes_audit, routes_ops, routes_records, routes_runs
+from service.api import (
+    errors,
+    routes_audit,
+    routes_capsules,
+    routes_ops,
+    routes_records,
+    routes_runs,
+)
 from service.api.body_limit import BodyLimit
 from service.api.content_type import RequireJson
 from service.api.run_payload import RunViews
@@ -64,6 +71,7 @@ def create_app(settings: Settings, start_daemon: bool = True,
     app.include_router(routes_runs.router)
     app.include_router(routes_records.router)
     app.include_router(routes_audit.router)
+    app.include_router(routes_capsules.router)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(RequireJson)  # outermost: refuses a non-JSON body before reading it
     app.mount("/static", StaticFiles(directory=DASHBOARD), name="static")

@@ -147,6 +147,27 @@ class ViolationOut(BaseModel):
     created: float
 
 
+class CapsuleOut(BaseModel):
+    """A violation's capsule: the physics of the steps around it (detectors/capsule.py)."""
+
+    run_id: str
+    violation_id: int
+    env_id: str | None
+    frame: int = Field(description="the violating step")
+    first_frame: int = Field(description="the window's first step")
+    steps: int = Field(description="steps in the window (states: one more)")
+    at: int = Field(description="index of the violating step among the steps")
+    complete: bool = Field(description="false: the episode or run ended before the window")
+    state_spec: int = Field(description="mj_getState's spec of each state")
+    state_size: int
+    action_size: int
+    bytes: int
+    sha256: str
+    violations: list[dict[str, Any]] = Field(description="the violating step's violations")
+    states_url: str = Field(description="the capsule file (safetensors: states, actions)")
+    frame_url: str = Field(description="a rendered state, {k} from 0 to steps")
+
+
 class ViolationList(BaseModel):
     run_id: str
     violations: list[ViolationOut]

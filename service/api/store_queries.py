@@ -10,8 +10,10 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from service.errors import CapsuleNotFound
 from service.history import read_restores
 from service.restore.report import RestoreReport
+from service.storage.capsules import CapsuleRow, capsule_row
 from service.storage.db import DB_NAME
 
 VIOLATION_COLS = ("id", "frame", "episode", "detector", "severity", "message", "evidence",
@@ -68,7 +70,26 @@ class StoreView:
                        " + (SELECT COALESCE(SUM(bytes), 0) FROM blocks WHERE run_id=?1)"
                        " + (SELECT COALESCE(SUM(bytes), 0) FROM weights WHERE run_id=?1)",
                        (run_id,))
-        return int(rows[0][0]) if rows else 0
+        stored = int(rows[0][0]) if rows else 0
+        if self._has_capsules():
+            stored += int(self._q("SELECT COALESCE(SUM(bytes), 0) FROM (SELECT DISTINCT path, "
+                                  "bytes FROM capsules WHERE run_id=?)", (run_id,))[0][0])
+        return stored
+
+    def _has_capsules(self) -> bool:
+        """Whether the store has the capsules table: a store no simguard with capsules has
+        opened yet does not, and this read-only view cannot make it."""
+        return bool(self._q("SELECT 1 FROM sqlite_master WHERE type='table' AND "
+                            "name='capsules'"))
+
+    def run_root(self, run_id: str) -> Path:
+        return self.path.parent / "runs" / run_id
+
+    def capsule(self, run_id: str, violation_id: int) -> CapsuleRow:
+        conn = self._conn()
+        if conn is None or not self._has_capsules():
+            raise CapsuleNotFound(run_id, violation_id, "no capsule was ever stored here")
+        return capsule_row(conn, run_id, violation_id)
 
     def violation_counts(self, run_id: str | None = None) -> dict[tuple[str, str], int]:
         """{(run id, detector): count}, for one run or all."""
