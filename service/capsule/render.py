@@ -95,7 +95,11 @@ def render_frames(capsule: Capsule, model: mujoco.MjModel, width: int = WIDTH,
             path.append(data.xpos[body].copy())
         low, high = np.min(path, axis=0), np.max(path, axis=0)
         camera.lookat[:] = (low + high) / 2
-        camera.distance = max(0.3 * model.stat.extent, 1.6 * float(np.max(high - low)))
+        mujoco.mj_setState(model, data, capsule.states[violating], capsule.spec)
+        mujoco.mj_kinematics(model, data)
+        robot = float(np.max(np.ptp(data.xpos[1:], axis=0)))  # a whole robot in view
+        camera.distance = max(0.3 * model.stat.extent, 1.6 * float(np.max(high - low)),
+                              3.0 * robot)
         # a motion in the ground plane is seen from above (from the side a wall would hide
         # what passed it), one with height from the side
         span = high - low
