@@ -7,7 +7,7 @@ const $ = (id) => document.getElementById(id);
 const state = {
   info: null, runs: [], selected: null, run: null,
   points: [], since: -1, violations: [], sinceId: 0, checkpoints: [], restores: [],
-  restoreCount: -1, checkpointKey: "", picked: null, audit: null,
+  restoreCount: -1, checkpointKey: "", picked: null, audit: null, capsule: null,
 };
 
 function headers(extra) {
@@ -60,6 +60,8 @@ function select(id) {
     picked: null, audit: null });
   Charts.setRange(null);
   $("evidence").textContent = "click a violation for its evidence";
+  state.capsule = null;
+  $("capsule").hidden = true;
   renderList();
   pollRun().catch((e) => { $("conn").textContent = "error: " + e.message; });
 }
@@ -144,6 +146,44 @@ function restoreKind(r) {
   if (r.mode === "paper") return `paper, case ${r.case ?? "?"}, weights ${r.weights_source}`;
   if (r.checkpoint_frame != null) return `exact, checkpoint ${int(r.checkpoint_frame)}`;
   return `exact, ${r.weights_source} state`;
+}
+
+// A violation's capsule: the states around it rendered by the server, the violating step's
+// result first; the arrow keys step through the frames before and after.
+async function showCapsule(vid) {
+  const box = $("capsule");
+  state.capsule = null;
+  box.hidden = false;
+  $("capsule-frame").removeAttribute("src");
+  $("capsule-note").textContent = "loading the capsule…";
+  try {
+    const c = await api(`/runs/${encodeURIComponent(state.selected)}/violations/${vid}/capsule`);
+    state.capsule = Object.assign(c, { k: c.at + 1 });
+    await showFrame(c.at + 1);
+  } catch (e) {
+    $("capsule-note").textContent = e.status === 404 ? "no capsule stored for this violation"
+      : `capsule: ${e.message}`;
+  }
+}
+
+async function showFrame(k) {
+  const c = state.capsule;
+  c.k = k;
+  const res = await fetch(c.frame_url.replace("{k}", String(k)), { headers: headers() });
+  if (state.capsule !== c || c.k !== k) return;  // another frame or violation was asked for
+  if (!res.ok) {
+    const body = await res.json().catch(() => ({}));
+    $("capsule-note").textContent = `frames: ${body.message || res.statusText}`;
+    return;
+  }
+  const img = $("capsule-frame");
+  if (img.src) URL.revokeObjectURL(img.src);
+  img.src = URL.createObjectURL(await res.blob());
+  const frame = c.first_frame + k - 1;
+  const when = k === 0 ? `before frame ${int(c.first_frame)}`
+    : k === c.at + 1 ? `after the violating step (frame ${int(c.frame)})` : `after frame ${int(frame)}`;
+  $("capsule-note").textContent = `state ${k} of ${c.steps}: ${when}; ← → step` +
+    (c.complete ? "" : " (the episode ended before the window)");
 }
 
 function renderTables() {
@@ -332,7 +372,19 @@ async function init() {
   $("violations").addEventListener("click", (ev) => {
     const tr = ev.target.closest("tr[data-vid]");
     const v = tr && state.violations.find((x) => String(x.id) === tr.dataset.vid);
-    if (v) $("evidence").textContent = JSON.stringify(v, null, 2);
+    if (v) {
+      $("evidence").textContent = JSON.stringify(v, null, 2);
+      showCapsule(v.id);
+    }
+  });
+  document.addEventListener("keydown", (ev) => {
+    const c = state.capsule;
+    if (!c || $("capsule").hidden || ev.target.closest("input, select, textarea")) return;
+    const step = { ArrowLeft: -1, ArrowRight: 1 }[ev.key];
+    if (step) {
+      ev.preventDefault();
+      showFrame(Math.min(c.steps, Math.max(0, c.k + step)));
+    }
   });
   Charts.onPick((frame) => {
     state.picked = frame;
