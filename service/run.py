@@ -164,7 +164,7 @@ class Run:
             kept = 0
             if self.guard is not None:  # the capsules still collecting end with the run
                 self.guard.end_capsules()
-                kept = keep_finished(self.storage, self.guard)
+                kept = keep_finished(self.storage, self.guard, self.config.capsule_max)
             if self.frame not in self.storage.checkpoints or self._metrics or self._violations \
                     or kept:
                 self._checkpoint("close")
@@ -207,7 +207,7 @@ class Run:
             self.detector.close()
         if self.guard is not None:
             self.guard.end_capsules()
-            keep_finished(self.storage, self.guard)
+            keep_finished(self.storage, self.guard, self.config.capsule_max)
         self.env.close()
         self.env, self.guard, self.detector = env, guard, detector
         self.config = config
@@ -254,7 +254,7 @@ class Run:
             self.guard.frame = frame  # violations then carry the run's frame
         next_obs, reward, terminated, truncated, info = self.env.step(self.learner.to_env(action))
         if self.guard is not None:
-            keep_finished(self.storage, self.guard)
+            keep_finished(self.storage, self.guard, self.config.capsule_max)
         if self.detector is not None:
             self.detector.submit(frame, info["guard_record"])
         t = Transition(self.obs, action, float(reward), np.asarray(next_obs, np.float32),

@@ -1,4 +1,4 @@
-"""Keeping a run's capsules: each one the guard finishes is written to the run's storage."""
+"""Keeping a run's capsules: each one the guard finishes goes to the run's storage."""
 
 from __future__ import annotations
 
@@ -7,10 +7,11 @@ from service.storage import Storage
 from service.storage.capsules import put_capsule
 
 
-def keep_finished(storage: Storage, guard: PhysicsGuard) -> int:
-    """Write the capsules `guard` finished since the last call (rows with the next commit;
-    the retention after it keeps the newest); how many."""
+def keep_finished(storage: Storage, guard: PhysicsGuard, keep: int) -> int:
+    """Queue the capsules `guard` finished since the last call for the next commit, which
+    writes the newest `keep` (the retention after it keeps the newest `keep` of all); how
+    many were finished."""
     done = guard.take_capsules()
     for capsule in done:
-        put_capsule(storage, capsule)
+        put_capsule(storage, capsule, keep)
     return len(done)

@@ -1,10 +1,11 @@
 """A run's violation capsules in its storage: checksummed files under `capsules/` and one row
 per violation they show, bounded in number and in bytes (the newest are kept).
 
-A capsule file is written when the guard finishes the capsule; its rows are pending until the
-next commit, like every other file's, and then name the violations of the capsule's step by
-their ids: the oldest committed violations of that frame and detector not yet shown by a
-capsule (a rollback can make a frame number happen twice: the first capsule shows the first).
+A capsule the guard finishes is queued; the next commit writes the newest `capsule_max` queued
+(a run with a violation every step writes no file the retention would drop at once) and
+commits their rows, which name the violations of the capsule's step by their ids: the oldest
+committed violations of that frame and detector not yet shown by a capsule (a rollback can
+make a frame number happen twice: the first capsule shows the first).
 SQLite readers (the API) use `capsule_row` and `read_capsule_bytes` alone: no torch."""
 
 from __future__ import annotations
@@ -56,7 +57,20 @@ class PendingCapsule:
     file: FileRow
 
 
-def put_capsule(st: Storage, capsule: Capsule) -> PendingCapsule:
+def put_capsule(st: Storage, capsule: Capsule, keep: int) -> None:
+    """Queue `capsule` for the next commit, keeping the newest `keep` queued."""
+    st.capsule_queue.append(capsule)
+    del st.capsule_queue[:max(len(st.capsule_queue) - keep, 0)]
+
+
+def write_queued(st: Storage) -> None:
+    """At the start of a commit: the queued capsules' files, their rows pending."""
+    queued, st.capsule_queue = st.capsule_queue, []
+    for capsule in queued:
+        _write(st, capsule)
+
+
+def _write(st: Storage, capsule: Capsule) -> PendingCapsule:
     (st.root / CAPSULE_DIR).mkdir(exist_ok=True)  # runs stored before capsules have none
     f = st.write_file(CAPSULE_DIR, f"v{capsule.frame:010d}", encode_capsule(capsule))
     pending = PendingCapsule(capsule.frame, tuple(v.detector for v in capsule.violations),

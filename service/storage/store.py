@@ -71,6 +71,8 @@ class Storage:
         self.blocks: dict[int, BlockRow] = {}
         self.weights: dict[int, WeightsRow] = {}
         self._pending: list[tuple[str, Any]] = []
+        # finished violation capsules, written by the next commit (service/storage/capsules.py)
+        self.capsule_queue: list[Any] = []
         self._replaced: list[Path] = []
         self._unsynced_dirs: set[Path] = set()  # renames not yet durable: fsync before commit
 
@@ -235,6 +237,7 @@ class Storage:
 
     def commit(self, c: Commit) -> Commit:
         """Make pending rows, records and drops durable at once; fills c.ids."""
+        capsules.write_queued(self)
         for d in self._unsynced_dirs:  # every pending file's rename is durable before its row
             files.fsync_dir(d)
         self._unsynced_dirs.clear()

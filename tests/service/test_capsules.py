@@ -107,3 +107,27 @@ def test_a_corrupt_capsule_file_is_named(make_run: Callable[..., Run], tmp_path:
     assert caught.value.path == str(path)
     assert main(["capsule", run.id, str(vid), "--data-dir", str(tmp_path / "data")]) == 2
     assert str(path) in capsys.readouterr().err
+
+
+@pytest.mark.slow  # about 20 s: 101 commits, each fsyncing its checkpoint and capsule files
+def test_ten_thousand_violations_stay_within_budget_and_keep_the_newest(
+        make_run: Callable[..., Run]) -> None:
+    budget = 1 << 17
+    # a velocity limit Hopper-v5 exceeds nearly every step: a violation a frame
+    run = make_run(env_id="Hopper-v5", guard_profile={"velocity_scale": 0.001},
+                   capsule_max=10, retention_bytes=budget, **FAST)
+    run.step(99)
+    assert not (run.storage.root / CAPSULE_DIR).exists()  # queued until the first commit
+    run.step(10_101 - 99)
+    run.commit_checkpoint("test")
+    db = _db(run)
+    assert db.execute("SELECT COUNT(*) FROM violations WHERE run_id=?",
+                      (run.id,)).fetchone()[0] >= 10_000
+    assert capsule_bytes(db, run.id) <= budget * BUDGET_SHARE
+    assert run.storage.total_bytes() <= budget
+    rows = _capsuled(run)
+    on_disk = sorted(p.name for p in (run.storage.root / CAPSULE_DIR).iterdir())
+    assert on_disk == sorted({Path(p).name for _, _, p in rows})  # nothing else written
+    kept = sorted({load(run.storage.data_dir, run.id, i).capsule.frame for i, _, _ in rows})
+    # the newest: the violating steps just before the last 10 (whose windows are still open)
+    assert kept[-1] >= run.frame - 12 and kept == list(range(kept[0], kept[-1] + 1))
