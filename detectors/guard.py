@@ -13,8 +13,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from detectors.capsule import (
-    CAPSULE_AFTER,
-    CAPSULE_BEFORE,
     KEPT_CAPSULES,
     Capsule,
     StateRing,
@@ -64,9 +62,12 @@ class GuardConfig:
     # (another process) to check later, and there is no `info["violations"]`.
     inline: bool = True
     # Violation capsules (detectors/capsule.py, inline detection only): the states of this many
-    # steps before a violating step and after it; 0 and 0: no ring, no capsules.
-    capsule_before: int = CAPSULE_BEFORE
-    capsule_after: int = CAPSULE_AFTER
+    # steps before a violating step and after it (e.g. CAPSULE_BEFORE, CAPSULE_AFTER: 30, 10).
+    # Off by default (0, 0: no ring): the ring costs about a microsecond a step, as much as the
+    # rest of the guard on the smallest models; the service turns it on for the runs it keeps
+    # capsules of.
+    capsule_before: int = 0
+    capsule_after: int = 0
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))

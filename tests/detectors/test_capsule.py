@@ -12,7 +12,7 @@ import pytest
 
 import scenes
 from detectors import GuardConfig, PhysicsGuard, Violation
-from detectors.capsule import CAPSULE_STATE, resimulate
+from detectors.capsule import CAPSULE_AFTER, CAPSULE_BEFORE, CAPSULE_STATE, resimulate
 from scenes.thinwall import WALL_X
 
 FLAG_AT = 40  # the frame the test detector flags
@@ -28,7 +28,9 @@ def _flag_at(frame: int) -> Any:
 def _run(env_id: str, steps: int, native: bool = True, seed: int = 0,
          **config: int) -> tuple[PhysicsGuard, list[Violation], dict[int, np.ndarray]]:
     # random actions topple the robot: the test needs one episode
-    config = GuardConfig(extra=(_flag_at(FLAG_AT),), native=native, **config)
+    config = GuardConfig(extra=(_flag_at(FLAG_AT),), native=native,
+                         **{"capsule_before": CAPSULE_BEFORE, "capsule_after": CAPSULE_AFTER,
+                            **config})
     guard = PhysicsGuard(gym.make(env_id, terminate_when_unhealthy=False), config)
     guard.reset(seed=seed)
     rng = np.random.default_rng(seed)
@@ -74,7 +76,8 @@ def test_one_ulp_off_is_reported_at_its_step_and_element() -> None:
 
 def test_thinwall_crossing_capsule_shows_both_sides_and_replays() -> None:
     scenes.register_envs()
-    guard = PhysicsGuard(gym.make(scenes.THINWALL_ID))
+    guard = PhysicsGuard(gym.make(scenes.THINWALL_ID),
+                         GuardConfig(capsule_before=CAPSULE_BEFORE, capsule_after=CAPSULE_AFTER))
     for seed in range(20):
         guard.reset(seed=seed)
         for _ in range(100):
