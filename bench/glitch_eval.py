@@ -55,10 +55,11 @@ def evaluate_policy(scene_id: str, make_policy: Callable[[], Policy], episodes: 
 
 
 def greedy(run: Any, seed: int = 0) -> Callable[[], Policy]:
-    """The run's learner acting without exploration (its generator is then unused)."""
+    """The run's learner acting without exploration (explore=False: no epsilon, no noise; the
+    generator is then unused)."""
     rng = np.random.default_rng(seed)
 
     def make() -> Policy:
-        return lambda obs: run.codec.to_env(run.learner.act(np.asarray(obs, np.float32), 0.0,
-                                                            rng))
+        return lambda obs: run.learner.to_env(run.learner.act(
+            np.asarray(obs, np.float32), 0, rng, explore=False))
     return make

@@ -57,7 +57,7 @@ def bare(frames: int) -> float:
     episode = 0
     t0 = time.perf_counter()
     for frame in range(frames):
-        action = learner.act(obs, learner.epsilon(frame), gens.explore)
+        action = learner.act(obs, frame, gens.explore)
         nxt, reward, term, trunc, _ = env.step(codec.to_env(action))
         nxt = np.asarray(nxt, np.float32)
         replay.add(Transition(obs, action, float(reward), nxt, term, trunc, frame, episode))
