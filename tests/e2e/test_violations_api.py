@@ -25,8 +25,8 @@ def test_violations_with_evidence_filters_and_counters(make_client) -> None:
     det = first["detector"]
     only = c.get(f"{RUNS}/{run_id}/violations", params={"detector": det}).json()["violations"]
     assert only and all(v["detector"] == det for v in only)
-    none = c.get(f"{RUNS}/{run_id}/violations", params={"detector": "nosuch"}).json()
-    assert none["violations"] == []
+    bogus = c.get(f"{RUNS}/{run_id}/violations", params={"detector": "nosuch"})
+    assert bogus.status_code == 422 and "nosuch" in bogus.text  # not an empty list
     newer = c.get(f"{RUNS}/{run_id}/violations", params={"since_id": first["id"]}).json()
     assert all(v["id"] > first["id"] for v in newer["violations"])
     run = c.get(f"{RUNS}/{run_id}").json()
