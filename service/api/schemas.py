@@ -235,7 +235,8 @@ class Info(BaseModel):
 class AuditRequest(BaseModel):
     """An audit's options (service/audit/options.py: AuditOptions): `profile` inline only."""
 
-    model_config = ConfigDict(extra="forbid", json_schema_extra={
+    # strict, as the run's own request: JSON's false is no frame number
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={
         "examples": [{"action": "none"}, {"detectors": ["tunnelling"], "action": "rollback"}]})
     from_frame: int = Field(default=0, ge=0, le=MAX_INT, description="audit from this frame")
     profile: dict[str, Any] | None = Field(

@@ -109,7 +109,8 @@ def test_audit_job_in_process_fast(make_client: Any) -> None:
     run_id = r.json()["id"]
     wait_for(lambda: client.get(f"/api/v1/runs/{run_id}").json()["state"] == "finished")
     for body, field in (({"detectors": []}, "detectors"),
-                        ({"profile": {"bogus": 1}}, "profile.bogus"), ({"extra": 1}, "extra")):
+                        ({"profile": {"bogus": 1}}, "profile.bogus"), ({"extra": 1}, "extra"),
+                        ({"from_frame": False}, "from_frame"), ({"from_frame": "3"}, "from_frame")):
         bad = client.post(f"/api/v1/runs/{run_id}/audit", json=body)
         assert bad.status_code == 422, bad.text
         assert bad.json()["field"] == field
