@@ -11,7 +11,6 @@ from typing import Any, Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from service.errors import InvalidValue
 from service.logs import LogFormat
 
 
@@ -103,22 +102,9 @@ class Settings(BaseSettings):
 
 
 def read_settings_file(path: Path) -> dict[str, Any]:
-    """A settings file's mapping (JSON by its suffix, else YAML); unknown keys are refused
-    when the settings are built, naming the key."""
-    import json
+    """A settings file's mapping (service/config_file.py; dashed keys as flags spell them);
+    unknown keys are refused when the settings are built, naming the key."""
+    from service.config_file import read_mapping
 
-    import yaml
-
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InvalidValue("config", str(path), f"cannot read it: {exc.strerror}") from None
-    try:
-        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-    except (ValueError, yaml.YAMLError) as exc:
-        raise InvalidValue("config", str(path), f"not valid JSON or YAML: {exc}") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise InvalidValue("config", str(path), "must hold a mapping of settings")
+    data = read_mapping(path, "the daemon's settings")
     return {str(k).replace("-", "_"): v for k, v in data.items()}

@@ -12,6 +12,7 @@ import typing
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from service.config_file import read_mapping
 from service.data_lock import DataLock, holds_data_dir
 from service.errors import InvalidValue
 
@@ -104,25 +105,7 @@ def add_config_flags(p: argparse.ArgumentParser) -> None:
 
 def read_config_file(path: Path) -> dict[str, Any]:
     """A run's config file: RunConfig's fields as a JSON (.json) or YAML object."""
-    import yaml
-
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InvalidValue("config", str(path), f"cannot be read: {exc.strerror}") from None
-    try:
-        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-    except json.JSONDecodeError as exc:
-        raise InvalidValue("config", str(path), f"not JSON: {exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}: " if mark is not None else ""
-        problem = getattr(exc, "problem", None) or "cannot be parsed"
-        raise InvalidValue("config", str(path), f"not YAML: {where}{problem}") from None
-    if not isinstance(data, dict):
-        raise InvalidValue("config", str(path),
-                           f"must hold RunConfig's fields as a mapping, not {type(data).__name__}")
-    return data
+    return read_mapping(path, "RunConfig's fields")
 
 
 def config_from(args: argparse.Namespace) -> RunConfig:

@@ -45,10 +45,10 @@ def test_a_bad_settings_file_is_refused_naming_what_is_wrong(tmp_path: Path) -> 
     with pytest.raises(InvalidValue, match="mapping") as info:
         Settings.build({}, bad)
     assert info.value.field == "config"
-    with pytest.raises(InvalidValue, match="cannot read"):
+    with pytest.raises(InvalidValue, match="cannot be read"):
         Settings.build({}, tmp_path / "missing.yaml")
     bad.write_text("port: [\n")
-    with pytest.raises(InvalidValue, match="not valid"):
+    with pytest.raises(InvalidValue, match="not YAML: line 2"):
         Settings.build({}, bad)
 
 
