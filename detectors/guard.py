@@ -30,7 +30,7 @@ from detectors.findings import (
 from detectors.instability import InstabilityConfig, instability, square_norm
 from detectors.kinematics import SLACK_SCALE, KinematicsConfig, kinematics
 from detectors.model_facts import ModelFacts
-from detectors.native import MOVED, NO_PREVIOUS
+from detectors.native import MOVED, NO_PREVIOUS, UNCHECKED
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
 from detectors.rays import MujocoRays
@@ -246,23 +246,27 @@ class DetectorSuite:
             exact=en.exact, work_at=en.work_at,
             kinetic_at=en.kinetic_at, tol_j=en.tol_j, reset_tol_j=en.reset_tol_j,
             consistency_ratio=CONSISTENCY_RATIO, instability=on[INSTABILITY],
-            step_time=self.instability.step_time, time_tol=self.instability.time_tol)
+            step_time=self.instability.step_time, time_tol=self.instability.time_tol,
+            huge=self.instability.huge, huge_sq=self.instability.huge_sq)
 
     def run_tested(self, prev: Snapshot | None, cur: Snapshot, failed: int, action: Any,
                    observation: Any = None, reward: float | None = None) -> list[Violation]:
         """`run` for a snapshot the native reader has quick-tested against `prev` (`failed`:
-        its bits). Clean at a glance needs the tests only Python sees to pass too: the
-        tunnelling shortcut where a geom moved, the action, observation and reward."""
-        if failed & ~MOVED or prev is None:
-            if failed & ~MOVED == NO_PREVIOUS:  # no native test ran: the Python one
+        its bits, with the action, observation and reward tested where it could read them).
+        Clean at a glance needs what only Python decides to pass too: the tunnelling shortcut
+        where a geom moved (MOVED), the inputs C could not read (UNCHECKED)."""
+        if not failed:
+            return []
+        if failed & ~(MOVED | UNCHECKED) or prev is None:
+            if failed & ~(MOVED | UNCHECKED) == NO_PREVIOUS:  # no native test ran
                 return self.run(prev, cur, action, observation, reward)
             return self.run_all(prev, cur, action, observation, reward)
-        if failed:
+        if failed & MOVED:
             paths = paths_to_cast(prev, cur, self.tunnelling)
             if paths is not None:
                 self._paths = (cur, paths)
                 return self.run_all(prev, cur, action, observation, reward)
-        if self._on[INSTABILITY]:
+        if failed & UNCHECKED and self._on[INSTABILITY]:
             ins = self.instability
             if not (square_norm(action) <= ins.huge_sq
                     and square_norm(observation) <= ins.huge_sq
@@ -456,8 +460,9 @@ class PhysicsGuard(gym.Wrapper):
             self.frame += 1
             info["guard_record"] = GuardRecord(self.snapshot, action, obs, float(reward))
             return obs, reward, terminated, truncated, info
-        cur, failed = self._reader.read_tested(self.frame)
-        found = self.suite.run_tested(self.snapshot, cur, failed, action, obs, reward)
+        cur, failed = self._reader.read_tested(self.frame, False, action, obs, reward)
+        found = self.suite.run_tested(self.snapshot, cur, failed, action, obs,
+                                      reward) if failed else []
         ring = self.ring
         if ring is not None:
             ring.push(action)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import ctypes
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -211,6 +211,8 @@ class QuickTest:
     instability: bool
     step_time: float
     time_tol: float
+    huge: float  # |x| limit; the squared norms of action and observation against huge^2
+    huge_sq: float
 
 
 # Rows of one allocation handed out as Snapshot.flat: a row costs a view, not an allocation,
@@ -292,7 +294,10 @@ class SnapshotReader:
         if self._size != self._layout[-1]:
             raise TypeError(f"snapshot parts hold {self._size} numbers, layout {self._layout}")
         self._pool = np.empty((_POOL_ROWS, self._size))
+        self._pool_rows: list[NDArray[np.float64]] = []
         self._pool_row = _POOL_ROWS  # the first read allocates
+        # what the C reader builds a Snapshot from (hot_path.c's sg_py_read)
+        self._proto = (Snapshot, self._layout, _EMPTY_F, _EMPTY_G, _EMPTY_I)
         self._pool_base = 0
         self._last_flat: NDArray[np.float64] | None = None
         meter = self._meter
@@ -374,37 +379,42 @@ class SnapshotReader:
         struct.consistency_ratio = quick.consistency_ratio
         struct.instability = int(quick.instability)
         struct.step_time, struct.time_tol = quick.step_time, quick.time_tol
+        struct.huge, struct.huge_sq = quick.huge, quick.huge_sq
 
-    def read_tested(self, frame: int, after_reset: bool = False) -> tuple[Snapshot, int]:
+    def read_tested(self, frame: int, after_reset: bool = False, action: Any = None,
+                    observation: Any = None,
+                    reward: float | None = None) -> tuple[Snapshot, int]:
         """(snapshot, the quick test's failed bits against the snapshot this reader read
-        before: 0 = clean at a glance but for the action, observation and reward; see
-        detectors/native). Without the native reader or a quick test the bits are
-        NO_PREVIOUS: the caller runs the Python test."""
+        before: 0 = clean at a glance, `action`, `observation` and `reward` included when an
+        action is given; see detectors/native). Without the native reader or a quick test the
+        bits are NO_PREVIOUS: the caller runs the Python test."""
         struct = self._struct
         if struct is None:
             return self.read(frame, after_reset), NO_PREVIOUS
         row = self._pool_row
         if row == _POOL_ROWS:
             self._pool = np.empty((_POOL_ROWS, self._size))
+            self._pool_rows = list(self._pool)  # row views made once
             self._pool_base = self._pool.ctypes.data
             row = 0
         self._pool_row = row + 1
-        flat = self._pool[row]
-        failed = self._native.read(  # type: ignore[union-attr]
-            self._struct_address, self._pool_base + 8 * self._size * row, after_reset)
+        flat = self._pool_rows[row]
+        found, failed = self._native.read(  # type: ignore[union-attr]
+            self._struct_address, self._pool_base + 8 * self._size * row, flat, frame,
+            after_reset, action, observation, reward, self._proto)
         self._last_flat = flat  # the C reader keeps a pointer to it for the next test
-        max_depth = struct.max_depth
-        depth, geom, exclude = _EMPTY_F, _EMPTY_G, _EMPTY_I
+        if found is not None:
+            return found, failed
+        # contacts were kept: copied out of the C reader's buffers
         kept = struct.kept
-        if kept:
-            if kept <= struct.capacity:
-                depth, geom = self._kept_depth[:kept].copy(), self._kept_geom[:kept].copy()
-                exclude = self._kept_exclude[:kept].copy()
-            else:  # more than the buffers hold: this once from MjData, larger buffers next
-                depth, geom, exclude = self._kept_contacts()
-                self._grow_kept(struct, 2 * kept)
+        if kept <= struct.capacity:
+            depth, geom = self._kept_depth[:kept].copy(), self._kept_geom[:kept].copy()
+            exclude = self._kept_exclude[:kept].copy()
+        else:  # more than the buffers hold: this once from MjData, larger buffers next
+            depth, geom, exclude = self._kept_contacts()
+            self._grow_kept(struct, 2 * kept)
         return _new_tuple(Snapshot, (frame, self._data.time, struct.energy, flat,
-                                     self._layout, max_depth, depth, geom, exclude,
+                                     self._layout, struct.max_depth, depth, geom, exclude,
                                      self._warning.tobytes(), after_reset)), failed
 
     def _kept_contacts(self) -> tuple[NDArray[np.float64], NDArray[np.int32],

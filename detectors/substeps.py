@@ -226,9 +226,14 @@ class SubstepMeter:
             self._struct.substeps = 0
 
     def _simulate_native(self, ctrl: Any, n_frames: int) -> None:
-        """The same as `_simulate`, in one call into the C loop."""
-        self._ctrl[:] = ctrl
-        if self._native.simulate(self._struct_address, n_frames):  # type: ignore[union-attr]
+        """The same as `_simulate`, in one call into the C loop (which copies `ctrl` into
+        MjData when it is a float array of nu numbers, else numpy does, as gymnasium would)."""
+        native = self._native
+        code = native.simulate(self._struct_address, ctrl, n_frames)  # type: ignore[union-attr]
+        if code == -2:
+            self._ctrl[:] = ctrl
+            code = native.simulate(self._struct_address, None, n_frames)  # type: ignore[union-attr]
+        if code:
             raise mujoco.FatalError(self._struct.error.decode(  # type: ignore[union-attr]
                 errors="replace"))
 

@@ -1,4 +1,4 @@
-"""The guard's hot path in C (hot_path.c), compiled once per machine and loaded with ctypes.
+"""The guard's hot path in C (hot_path.c), compiled once per machine into an extension module.
 
 On the hot path the guard's cost is the number of Python and numpy calls, not arithmetic: the
 numpy meter (detectors/substeps.py) makes two copies per substep and a dozen calls per env
@@ -7,9 +7,12 @@ dozen more; in C each is one call per env step. The C code is compiled on first 
 installed MuJoCo's own headers and library (so the MjData layout it reads is the one the
 bindings use), with the system C compiler, into a cache directory keyed by the source and the
 MuJoCo version and library; nothing is compiled at import time, and a build found there needs
-no compiler. Where there is no
-compiler, or MuJoCo lacks what the loop needs, `load()` returns the reason instead and the
-guard runs the numpy reference: same quantities and decisions, more microseconds.
+no compiler. It is a CPython extension (a call costs tens of nanoseconds where a ctypes call
+costs hundreds, which on a dm_control toy's 6 us env step is most of the guard's cost); its
+structs are laid out by the ctypes mirrors below, which Python fills once. Where there is no
+compiler or no Python headers, or MuJoCo lacks what the loop needs, `load()` returns the reason
+instead and the guard runs the numpy reference: same quantities and decisions, more
+microseconds.
 
 `SIMGUARD_NATIVE_DIR` names the cache directory (default `$XDG_CACHE_HOME/simguard`, else
 `~/.cache/simguard`); a container builds it at image build time (`python -m detectors.native`).
@@ -20,13 +23,18 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import importlib.machinery
+import importlib.util
 import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 
@@ -66,8 +74,8 @@ class MeterStruct(ctypes.Structure):
 NWARNING = int(mujoco.mjtWarning.mjNWARNING)
 
 # sg_read's result bits (hot_path.c)
-NO_PREVIOUS, STATE, CONTACT, MOVED, KINEMATICS, ENERGY, WARNINGS, TIME = (
-    1, 2, 4, 8, 16, 32, 64, 128)
+NO_PREVIOUS, STATE, CONTACT, MOVED, KINEMATICS, ENERGY, WARNINGS, TIME, INPUTS, UNCHECKED = (
+    1, 2, 4, 8, 16, 32, 64, 128, 256, 512)
 
 
 class ReaderStruct(ctypes.Structure):
@@ -134,6 +142,8 @@ class ReaderStruct(ctypes.Structure):
         ("instability", ctypes.c_int),
         ("step_time", ctypes.c_double),
         ("time_tol", ctypes.c_double),
+        ("huge", ctypes.c_double),
+        ("huge_sq", ctypes.c_double),
         ("prev_flat", ctypes.c_void_p),
         ("prev_after_reset", ctypes.c_int),
         ("prev_time", ctypes.c_double),
@@ -144,11 +154,13 @@ class ReaderStruct(ctypes.Structure):
 
 @dataclass(frozen=True)
 class NativeLib:
-    """The loaded library: `simulate(meter struct, n) -> 0 | -1`, `read(reader struct, flat,
-    after_reset) -> failed quick tests` and MuJoCo's handler functions' addresses."""
+    """The loaded module's `simulate(meter address, ctrl, n) -> 0 | -1 | -2` and `read(reader
+    address, flat address, flat, frame, after_reset, action, observation, reward, proto) ->
+    (Snapshot | None, failed bits)` (hot_path.c says what each does), and MuJoCo's handler
+    functions' addresses."""
 
-    simulate: ctypes._CFuncPtr  # type: ignore[name-defined]
-    read: ctypes._CFuncPtr  # type: ignore[name-defined]
+    simulate: Callable[[int, Any, int], int]
+    read: Callable[..., tuple[Any, int]]
     set_tls_handler: int
     get_global_handler: int
     path: Path
@@ -174,16 +186,23 @@ def _compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
-def _build(compiler: str, library: Path, target: Path) -> None:
+def _python_include() -> Path | None:
+    found = Path(sysconfig.get_paths()["include"])
+    return found if (found / "Python.h").exists() else None
+
+
+def _build(compiler: str, library: Path, python_include: Path, target: Path) -> None:
     include = Path(mujoco.__file__).parent / "include"
     target.parent.mkdir(parents=True, exist_ok=True)
+    # the interpreter itself provides the Python API's symbols
+    undefined = ["-undefined", "dynamic_lookup"] if sys.platform == "darwin" else []
     # -ffp-contract=off: plain IEEE products and sums, no fused multiply-add
     with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
         built = Path(scratch) / target.name
         command = [compiler, "-O2", "-ffp-contract=off", "-shared", "-fPIC",
-                   f"-I{include}", str(_SOURCE), "-o", str(built),
+                   f"-I{include}", f"-I{python_include}", str(_SOURCE), "-o", str(built),
                    f"-L{library.parent}", f"-l:{library.name}",
-                   f"-Wl,-rpath,{library.parent}"]
+                   f"-Wl,-rpath,{library.parent}", *undefined]
         done = subprocess.run(command, capture_output=True, text=True, check=False)
         if done.returncode != 0:
             raise RuntimeError(f"{' '.join(command)} failed: {done.stderr.strip()[:500]}")
@@ -195,34 +214,36 @@ def load() -> NativeLib | str:
     """The native hot path, or the reason there is none (the guard then runs numpy)."""
     try:
         library = _mujoco_library()
+        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
         key = hashlib.sha256(b"\0".join(
             [_SOURCE.read_bytes(), mujoco.__version__.encode(), str(library).encode(),
-             sys.platform.encode()])).hexdigest()[:16]
-        target = cache_dir() / f"hot_path-{key}.so"
+             sys.platform.encode(), suffix.encode(), sys.version.encode()])).hexdigest()[:16]
+        target = cache_dir() / f"hot_path-{key}{suffix}"
         if not target.exists():  # a built one needs no compiler (a container's, say)
             compiler = _compiler()
             if compiler is None:
                 return "no C compiler (cc, gcc or $CC) to build detectors/native/hot_path.c"
-            _build(compiler, library, target)
-        lib = ctypes.CDLL(str(target))
+            python_include = _python_include()
+            if python_include is None:
+                return (f"no Python.h in {sysconfig.get_paths()['include']} (the Python "
+                        "development headers) to build detectors/native/hot_path.c")
+            _build(compiler, library, python_include, target)
+        spec = importlib.util.spec_from_file_location("detectors.native._hot_path", target)
+        if spec is None or spec.loader is None:
+            return f"native hot path unavailable: {target} is not loadable as a module"
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
         mj = ctypes.CDLL(str(library))
         tls = ctypes.cast(mj._mjPRIVATE_setTlsLogHandler, ctypes.c_void_p).value
         glob = ctypes.cast(mj._mjPRIVATE_getGlobalLogHandler, ctypes.c_void_p).value
-    except (OSError, RuntimeError, AttributeError) as exc:
+    except (OSError, RuntimeError, AttributeError, ImportError) as exc:
         return f"native hot path unavailable: {exc}"
-    for name, mirror in (("sg_meter_size", MeterStruct), ("sg_reader_size", ReaderStruct)):
-        size = getattr(lib, name)
-        size.restype = ctypes.c_int64
-        if size() != ctypes.sizeof(mirror):
-            return (f"{name}() is {size()} bytes, its ctypes mirror {mirror.__name__} "
+    for name, size, mirror in zip(("sg_meter", "sg_reader"), module.sizes(),
+                                  (MeterStruct, ReaderStruct), strict=True):
+        if size != ctypes.sizeof(mirror):
+            return (f"sizeof({name}) is {size} bytes, its ctypes mirror {mirror.__name__} "
                     f"{ctypes.sizeof(mirror)}: hot_path.c and detectors/native disagree")
-    simulate = lib.sg_simulate
-    simulate.argtypes = (ctypes.c_void_p, ctypes.c_int)
-    simulate.restype = ctypes.c_int
-    read = lib.sg_read
-    read.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
-    read.restype = ctypes.c_int
     if not tls or not glob:
         return "this MuJoCo has no per-thread log handler to catch errors in the C loop"
-    return NativeLib(simulate, read, int(tls), int(glob), target)
+    return NativeLib(module.simulate, module.read, int(tls), int(glob), target)
 

@@ -9,6 +9,12 @@
    into it. As the Python bindings do, a thread-local handler longjmps back here; the call then
    returns -1 with the message in `error` and Python raises mujoco.FatalError, so an error in
    a metered step surfaces exactly as it would from mujoco.mj_step. */
+/* Python.h first, as the C API asks: this file is also the extension module that Python calls
+   (the sg_py_* functions at the end); a call through it costs a few dozen nanoseconds, a ctypes
+   call a few hundred, which on a 6 us env step is the difference that matters. */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
 #include <math.h>
 #include <setjmp.h>
 #include <stdint.h>
@@ -161,6 +167,8 @@ enum {
   SG_ENERGY = 32,      /* energy residual over tolerance, or constraint work unresolved */
   SG_WARNINGS = 64,    /* a MuJoCo warning counter changed */
   SG_TIME = 128,       /* simulated time did not advance by one env step */
+  SG_INPUTS = 256,     /* the action, observation or reward is non-finite or huge */
+  SG_UNCHECKED = 512,  /* an action, observation or reward C cannot read: Python tests it */
 };
 
 typedef struct {
@@ -219,6 +227,7 @@ typedef struct {
   double tol_j, reset_tol_j, consistency_ratio;
   int instability;
   double step_time, time_tol;
+  double huge, huge_sq;         /* the instability limit on |x| and on |action|^2, |obs|^2 */
   /* the previous read */
   const double* prev_flat;
   int prev_after_reset;
@@ -443,3 +452,194 @@ int sg_read(sg_reader* r, double* flat, int after_reset) {
 }
 
 int64_t sg_reader_size(void) { return (int64_t)sizeof(sg_reader); }
+
+/* ---- the Python module ------------------------------------------------------------------ */
+
+/* |x|^2 of a float buffer into *out (NaN if it holds one): 1; 0 when `obj` is no C-contiguous
+   buffer of float64 or float32 (the caller marks the input unchecked and Python decides). A
+   Python float (numpy's float64 is one) is its own square. */
+static int sg_square_norm(PyObject* obj, double* out) {
+  if (PyFloat_Check(obj)) {
+    double x = PyFloat_AS_DOUBLE(obj);
+    *out = x * x;
+    return 1;
+  }
+  if (!PyObject_CheckBuffer(obj)) return 0;
+  Py_buffer view;
+  if (PyObject_GetBuffer(obj, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+    PyErr_Clear();
+    return 0;
+  }
+  int ok = 1;
+  double sum = 0.0;
+  const char* f = view.format != NULL ? view.format : "B";
+  if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
+  if (f[0] == 'd' && f[1] == '\0' && view.itemsize == 8) {
+    const double* x = (const double*)view.buf;
+    for (Py_ssize_t i = 0; i < view.len / 8; i++) sum += x[i] * x[i];
+  } else if (f[0] == 'f' && f[1] == '\0' && view.itemsize == 4) {
+    const float* x = (const float*)view.buf;
+    for (Py_ssize_t i = 0; i < view.len / 4; i++) sum += (double)x[i] * (double)x[i];
+  } else {
+    ok = 0;
+  }
+  PyBuffer_Release(&view);
+  *out = sum;
+  return ok;
+}
+
+/* The instability detector's tests of what only Python holds (DetectorSuite.run_tested):
+   SG_INPUTS when one fails, SG_UNCHECKED when C cannot read one. */
+static int sg_test_inputs(const sg_reader* r, PyObject* action, PyObject* observation,
+                          PyObject* reward) {
+  double sq;
+  int flags = 0;
+  if (!sg_square_norm(action, &sq)) flags |= SG_UNCHECKED;
+  else if (!(sq <= r->huge_sq)) return SG_INPUTS;
+  if (!sg_square_norm(observation, &sq)) flags |= SG_UNCHECKED;
+  else if (!(sq <= r->huge_sq)) return SG_INPUTS;
+  if (reward != Py_None) {
+    if (!PyFloat_Check(reward)) return flags | SG_UNCHECKED;
+    if (!(fabs(PyFloat_AS_DOUBLE(reward)) <= r->huge)) return SG_INPUTS;
+  }
+  return flags;
+}
+
+static void* sg_address(PyObject* obj) { return PyLong_AsVoidPtr(obj); }
+
+/* simulate(meter address, ctrl, n) -> 0 | -1 (MuJoCo error: in the struct's `error`) | -2
+   (`ctrl` is no float buffer of nu numbers, nothing ran: copy it into MjData.ctrl and call
+   again with None). gymnasium's _step_mujoco_simulation: ctrl into MjData, n metered
+   substeps, mj_rnePostConstraint. */
+static PyObject* sg_py_simulate(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  (void)self;
+  if (nargs != 3) {
+    PyErr_SetString(PyExc_TypeError, "simulate(meter, ctrl, n) takes 3 arguments");
+    return NULL;
+  }
+  sg_meter* s = (sg_meter*)sg_address(args[0]);
+  long n = PyLong_AsLong(args[2]);
+  if ((s == NULL || n == -1) && PyErr_Occurred()) return NULL;
+  PyObject* ctrl = args[1];
+  if (ctrl != Py_None) {
+    Py_buffer view;
+    int nu = s->m->nu;
+    if (PyObject_GetBuffer(ctrl, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+      PyErr_Clear();
+      return PyLong_FromLong(-2);
+    }
+    const char* f = view.format != NULL ? view.format : "B";
+    if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
+    int copied = 0;
+    if (f[1] == '\0' && view.len == (Py_ssize_t)view.itemsize * nu) {
+      if (f[0] == 'd' && view.itemsize == 8) {
+        memcpy(s->d->ctrl, view.buf, sizeof(double) * nu);
+        copied = 1;
+      } else if (f[0] == 'f' && view.itemsize == 4) {
+        const float* x = (const float*)view.buf;
+        for (int i = 0; i < nu; i++) s->d->ctrl[i] = (double)x[i];
+        copied = 1;
+      }
+    }
+    PyBuffer_Release(&view);
+    if (!copied) return PyLong_FromLong(-2);
+  }
+  return PyLong_FromLong(sg_simulate(s, (int)n));
+}
+
+/* read(reader address, flat address, flat, frame, after_reset, action, observation, reward,
+   proto) -> (Snapshot | None, failed bits). `proto` = (Snapshot type, layout, empty depth,
+   empty geom pairs, empty excludes). The snapshot is built here when no contact was kept
+   (None otherwise: Python copies the kept contacts out). With `action` None (a reset) the
+   inputs are not tested. */
+static PyObject* sg_py_read(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
+  (void)self;
+  if (nargs != 9) {
+    PyErr_SetString(PyExc_TypeError, "read() takes 9 arguments");
+    return NULL;
+  }
+  sg_reader* r = (sg_reader*)sg_address(args[0]);
+  double* flat = (double*)sg_address(args[1]);
+  if ((r == NULL || flat == NULL) && PyErr_Occurred()) return NULL;
+  PyObject* proto = args[8];
+  if (!PyTuple_Check(proto) || PyTuple_GET_SIZE(proto) != 5) {
+    PyErr_SetString(PyExc_TypeError, "read(): proto must be a 5-tuple");
+    return NULL;
+  }
+  int after_reset = PyObject_IsTrue(args[4]);
+  if (after_reset < 0) return NULL;
+  int failed = sg_read(r, flat, after_reset);
+  if (failed == 0 && r->instability && args[5] != Py_None) {
+    failed = sg_test_inputs(r, args[5], args[6], args[7]);
+  } else if (r->instability && args[5] != Py_None) {
+    failed |= SG_UNCHECKED;  /* a slow path runs anyway; Python tests what it needs */
+  }
+  PyObject* snapshot = Py_None;
+  Py_INCREF(Py_None);
+  if (r->kept == 0) {
+    PyTypeObject* type = (PyTypeObject*)PyTuple_GET_ITEM(proto, 0);
+    int numbers[mjNWARNING];
+    for (int w = 0; w < mjNWARNING; w++) numbers[w] = r->d->warning[w].number;
+    PyObject* warnings = PyBytes_FromStringAndSize((const char*)numbers, sizeof(numbers));
+    PyObject* time = PyFloat_FromDouble(r->d->time);
+    PyObject* energy = PyFloat_FromDouble(r->energy);
+    PyObject* depth = PyFloat_FromDouble(r->max_depth);
+    PyObject* made = type->tp_alloc(type, 11);
+    if (warnings == NULL || time == NULL || energy == NULL || depth == NULL || made == NULL) {
+      Py_XDECREF(warnings);
+      Py_XDECREF(time);
+      Py_XDECREF(energy);
+      Py_XDECREF(depth);
+      Py_XDECREF(made);
+      Py_DECREF(Py_None);
+      return NULL;
+    }
+    PyObject* items[11] = {args[3], time, energy, args[2], PyTuple_GET_ITEM(proto, 1), depth,
+                           PyTuple_GET_ITEM(proto, 2), PyTuple_GET_ITEM(proto, 3),
+                           PyTuple_GET_ITEM(proto, 4), warnings,
+                           after_reset ? Py_True : Py_False};
+    /* the new references (time, energy, depth, warnings) pass to the tuple; the rest gain one */
+    for (int k = 0; k < 11; k++) {
+      if (items[k] != time && items[k] != energy && items[k] != depth && items[k] != warnings) {
+        Py_INCREF(items[k]);
+      }
+      PyTuple_SET_ITEM(made, k, items[k]);
+    }
+    Py_DECREF(Py_None);
+    snapshot = made;
+  }
+  PyObject* result = PyTuple_New(2);
+  PyObject* bits = PyLong_FromLong(failed);
+  if (result == NULL || bits == NULL) {
+    Py_XDECREF(result);
+    Py_XDECREF(bits);
+    Py_DECREF(snapshot);
+    return NULL;
+  }
+  PyTuple_SET_ITEM(result, 0, snapshot);
+  PyTuple_SET_ITEM(result, 1, bits);
+  return result;
+}
+
+static PyObject* sg_py_sizes(PyObject* self, PyObject* unused) {
+  (void)self;
+  (void)unused;
+  return Py_BuildValue("(LL)", (long long)sizeof(sg_meter), (long long)sizeof(sg_reader));
+}
+
+static PyMethodDef sg_methods[] = {
+    {"simulate", (PyCFunction)(void (*)(void))sg_py_simulate, METH_FASTCALL,
+     "simulate(meter, ctrl, n) -> 0 | -1 (MuJoCo error) | -2 (ctrl not read)"},
+    {"read", (PyCFunction)(void (*)(void))sg_py_read, METH_FASTCALL,
+     "read(reader, flat address, flat, frame, after_reset, action, observation, reward, "
+     "proto) -> (Snapshot | None, failed)"},
+    {"sizes", sg_py_sizes, METH_NOARGS, "(sizeof sg_meter, sizeof sg_reader)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef sg_module = {
+    PyModuleDef_HEAD_INIT, "_hot_path", "simguard's guard hot path (detectors/native)", -1,
+    sg_methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__hot_path(void) { return PyModule_Create(&sg_module); }

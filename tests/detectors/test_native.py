@@ -163,6 +163,63 @@ def test_native_guard_decides_as_the_numpy_guard(name: str, tmp_path: Path) -> N
     assert flagged >= 10  # the faults were seen, so the comparison covered findings too
 
 
+class _Garbled(gym.Wrapper):
+    """Returns observations and rewards of every kind C may or may not read: NaN and huge
+    float64 and float32 arrays, a list, numpy and Python floats, an int reward."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.k = 0
+
+    def step(self, action: Any) -> Any:
+        obs, reward, term, trunc, info = self.env.step(action)
+        self.k += 1
+        k = self.k
+        if k % 7 == 3:
+            obs = obs.copy()
+            obs[1] = np.nan
+        elif k % 13 == 6:
+            obs = obs.tolist()
+        elif k % 19 == 2:
+            obs = obs.astype(np.float32)
+            obs[0] = 3e19
+        elif k % 23 == 4:
+            obs = obs.astype(np.float32)
+        rewards: dict[int, Any] = {5: np.float32(1e30), 8: float("inf"), 9: np.float64(-2e20),
+                                   10: 3, 1: np.float32(0.5)}
+        reward = rewards.get(k % 11, reward)
+        return obs, reward, term, trunc, info
+
+
+def test_native_input_tests_decide_as_python(tmp_path: Path) -> None:
+    """The action, observation and reward tests run in C where it can read them (float64 and
+    float32 buffers, Python floats); everything else goes to Python: same findings."""
+    guards = [PhysicsGuard(_Garbled(gym.make("Hopper-v5")), GuardConfig(native=n))
+              for n in (True, False)]
+    actions = guards[0].action_space
+    actions.seed(3)
+    for g in guards:
+        g.reset(seed=4)
+    kinds: set[str] = set()
+    for step in range(300):
+        sampled = actions.sample()
+        action: Any = sampled
+        if step % 5 == 1:
+            action = sampled.tolist()  # C cannot read a list: numpy copies it into ctrl
+        elif step % 5 == 2:
+            action = sampled.astype(np.float64)
+        found = []
+        for g in guards:
+            *_, term, trunc, info = g.step(action)
+            found.append([(v.detector, v.message) for v in info["violations"]])
+            if term or trunc:
+                g.reset(seed=step)
+        assert found[0] == found[1], (step, found)
+        kinds.update(" ".join(m.split()[:4]) for _, m in found[0])
+        assert np.array_equal(guards[0].unwrapped.data.qpos, guards[1].unwrapped.data.qpos)
+    assert {"non-finite or huge observation", "non-finite or huge reward"} <= kinds, kinds
+
+
 def test_a_mujoco_error_in_the_c_loop_raises_fatal_error(tmp_path: Path) -> None:
     guard = PhysicsGuard(_xml_env(tmp_path, TINY_ARENA_XML, frame_skip=2))
     assert guard.meter.backend == "native"
