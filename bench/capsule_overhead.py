@@ -6,9 +6,10 @@ the same guard without it, by bench/overhead.py's interleaved blocks; target <= 
 Prints one JSON line per env: `ring_overhead` (median over blocks of with/without - 1, also
 in thread CPU time) and `ring_us` (the ring's microseconds per step) over `raw_step_us`
 (the unguarded env.step, from a second, raw-vs-guard measurement). On shared cores the
-block medians of a ~1 us difference are noisy; `push_us` times the ring's per-step work
-(StateRing.push) alone in thread CPU time, median of 20 runs of 2000 calls, and
-`push_over_raw_step` sets it against the raw env.step's CPU time.
+block medians of a ~1 us difference are noisy; `push_us` times StateRing.push alone in thread
+CPU time (median of 20 runs of 2000 calls): the ring's per-step work on the numpy path, and an
+upper bound for the native one, where the snapshot read pushes the ring in C within the same
+call; `push_over_raw_step` sets it against the raw env.step's CPU time.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """Violation capsules: the physics around a violation, kept so that it can be replayed.
 
 The guard keeps the states of the last `before` steps in a preallocated ring (one
-mj_getState into a ring row and one action copy per step, nothing else on clean steps). A
+mj_getState into a ring row and one action copy per step, nothing else on clean steps; with the
+native hot path the snapshot read does both in C, in the same call). A
 violating step opens a capsule with the ring's rows; the next `after` steps are appended to
 it; then it is complete. A reset ends the open capsules early (`complete` False).
 
@@ -12,6 +13,7 @@ differs in the last bits, because the constraint solver starts from another gues
 
 from __future__ import annotations
 
+import ctypes
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -22,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from detectors.findings import Violation
+from detectors.native import RingStruct
 
 # finished capsules a guard keeps for `PhysicsGuard.capsule` (the service takes them as they
 # finish and stores its own)
@@ -118,8 +121,12 @@ class StateRing:
         # row views made once: indexing a row each step would cost a view per step
         self._state_rows = list(self.states)
         self._action_rows = list(self.actions)
-        self._head = 0
-        self._count = 0
+        # head (the next row to write) and count live here, where the native read that
+        # pushes rows (detectors/native) updates them
+        self._ring = RingStruct(
+            states=self.states.ctypes.data, actions=self.actions.ctypes.data if action_size else 0,
+            rows=len(self.states), state_size=size, action_size=action_size, spec=CAPSULE_STATE,
+            head=0, count=0)
         self._open: list[_Open] = []
         self.finished: deque[Capsule] = deque(maxlen=KEPT_CAPSULES)
 
@@ -127,16 +134,36 @@ class StateRing:
         """A new episode: the state now begins the ring; open capsules end here."""
         self.close_open()
         mujoco.mj_getState(self.model, self.data, self._state_rows[0], CAPSULE_STATE)
-        self._head, self._count = 1 % len(self._state_rows), 1
+        self._ring.head, self._ring.count = 1 % len(self._state_rows), 1
+
+    @property
+    def address(self) -> int:
+        """The ring's sg_ring struct, for a native reader to push into (`pushed` follows)."""
+        return ctypes.addressof(self._ring)
+
+    @property
+    def collecting(self) -> bool:
+        """Some capsule is still recording its after-steps."""
+        return bool(self._open)
 
     def push(self, action: Any) -> None:
         """The state after a step taken with `action` (the hot path: one copy each)."""
-        i = self._head
+        ring = self._ring
+        i = ring.head
         mujoco.mj_getState(self.model, self.data, self._state_rows[i], CAPSULE_STATE)
         np.copyto(self._action_rows[i], action)
-        self._head = i + 1 if i + 1 < len(self._state_rows) else 0
-        if self._count < len(self._state_rows):
-            self._count += 1
+        ring.head = i + 1 if i + 1 < len(self._state_rows) else 0
+        if ring.count < len(self._state_rows):
+            ring.count += 1
+        if self._open:
+            self._extend(i)
+
+    def pushed(self, action: Any, action_written: bool) -> None:
+        """A native read pushed the state after the step taken with `action` (and the action,
+        if `action_written`): what else `push` does."""
+        i = self._ring.head - 1 if self._ring.head else len(self._state_rows) - 1
+        if not action_written:
+            np.copyto(self._action_rows[i], action)
         if self._open:
             self._extend(i)
 
@@ -154,8 +181,8 @@ class StateRing:
 
     def open(self, frame: int, violations: tuple[Violation, ...]) -> None:
         """A violating step (the newest ring row) opens a capsule."""
-        n, cap = self._count, len(self._state_rows)
-        order = [(self._head - n + k) % cap for k in range(n)]
+        n, cap = self._ring.count, len(self._state_rows)
+        order = [(self._ring.head - n + k) % cap for k in range(n)]
         states = [self.states[j].copy() for j in order]
         # the oldest row's action is not part of the window: its state is the start
         actions = [self.actions[j].copy() for j in order[1:]]

@@ -30,7 +30,7 @@ from detectors.findings import (
 from detectors.instability import InstabilityConfig, instability, square_norm
 from detectors.kinematics import SLACK_SCALE, KinematicsConfig, kinematics
 from detectors.model_facts import ModelFacts
-from detectors.native import MOVED, NO_PREVIOUS, UNCHECKED
+from detectors.native import MOVED, NO_PREVIOUS, RING_ACTION, UNCHECKED
 from detectors.penetration import PenetrationConfig, penetration
 from detectors.profile import Profile, shipped_profile
 from detectors.rays import MujocoRays
@@ -382,6 +382,8 @@ class PhysicsGuard(gym.Wrapper):
         cfg = self.guard_config
         self.ring = StateRing(model, data, cfg.capsule_before, cfg.capsule_after,
                               _action_size(env.action_space), env_id) if cfg.capsules else None
+        # the native read pushes the ring itself; else the step does
+        self._read_pushes = self.ring is not None and self._reader.attach_ring(self.ring)
         self._taken: deque[Capsule] = deque(maxlen=KEPT_CAPSULES)
 
     @property
@@ -461,11 +463,15 @@ class PhysicsGuard(gym.Wrapper):
             info["guard_record"] = GuardRecord(self.snapshot, action, obs, float(reward))
             return obs, reward, terminated, truncated, info
         cur, failed = self._reader.read_tested(self.frame, False, action, obs, reward)
-        found = self.suite.run_tested(self.snapshot, cur, failed, action, obs,
-                                      reward) if failed else []
         ring = self.ring
         if ring is not None:
-            ring.push(action)
+            if not self._read_pushes:
+                ring.push(action)
+            elif failed & RING_ACTION or ring.collecting:
+                ring.pushed(action, not failed & RING_ACTION)
+            failed &= ~RING_ACTION
+        found = self.suite.run_tested(self.snapshot, cur, failed, action, obs,
+                                      reward) if failed else []
         if found:
             self.counts.update(v.detector for v in found)
             if ring is not None:

@@ -381,6 +381,15 @@ class SnapshotReader:
         struct.step_time, struct.time_tol = quick.step_time, quick.time_tol
         struct.huge, struct.huge_sq = quick.huge, quick.huge_sq
 
+    def attach_ring(self, ring: Any) -> bool:
+        """Push each step's state and action into `ring` (a StateRing) as the native read
+        runs; False (nothing attached) without the native reader: the caller pushes."""
+        if self._struct is None:
+            return False
+        self._ring = ring  # the struct points into its buffers
+        self._struct.ring = ring.address
+        return True
+
     def read_tested(self, frame: int, after_reset: bool = False, action: Any = None,
                     observation: Any = None,
                     reward: float | None = None) -> tuple[Snapshot, int]:

@@ -74,8 +74,23 @@ class MeterStruct(ctypes.Structure):
 NWARNING = int(mujoco.mjtWarning.mjNWARNING)
 
 # sg_read's result bits (hot_path.c)
-NO_PREVIOUS, STATE, CONTACT, MOVED, KINEMATICS, ENERGY, WARNINGS, TIME, INPUTS, UNCHECKED = (
-    1, 2, 4, 8, 16, 32, 64, 128, 256, 512)
+(NO_PREVIOUS, STATE, CONTACT, MOVED, KINEMATICS, ENERGY, WARNINGS, TIME, INPUTS, UNCHECKED,
+ RING_ACTION) = (1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024)
+
+
+class RingStruct(ctypes.Structure):
+    """Mirror of hot_path.c's sg_ring (the capsule ring a native read pushes)."""
+
+    _fields_ = (
+        ("states", ctypes.c_void_p),
+        ("actions", ctypes.c_void_p),
+        ("rows", ctypes.c_int64),
+        ("state_size", ctypes.c_int64),
+        ("action_size", ctypes.c_int64),
+        ("spec", ctypes.c_int),
+        ("head", ctypes.c_int64),
+        ("count", ctypes.c_int64),
+    )
 
 
 class ReaderStruct(ctypes.Structure):
@@ -144,6 +159,7 @@ class ReaderStruct(ctypes.Structure):
         ("time_tol", ctypes.c_double),
         ("huge", ctypes.c_double),
         ("huge_sq", ctypes.c_double),
+        ("ring", ctypes.c_void_p),
         ("prev_flat", ctypes.c_void_p),
         ("prev_after_reset", ctypes.c_int),
         ("prev_time", ctypes.c_double),
@@ -238,8 +254,8 @@ def load() -> NativeLib | str:
         glob = ctypes.cast(mj._mjPRIVATE_getGlobalLogHandler, ctypes.c_void_p).value
     except (OSError, RuntimeError, AttributeError, ImportError) as exc:
         return f"native hot path unavailable: {exc}"
-    for name, size, mirror in zip(("sg_meter", "sg_reader"), module.sizes(),
-                                  (MeterStruct, ReaderStruct), strict=True):
+    for name, size, mirror in zip(("sg_meter", "sg_reader", "sg_ring"), module.sizes(),
+                                  (MeterStruct, ReaderStruct, RingStruct), strict=True):
         if size != ctypes.sizeof(mirror):
             return (f"sizeof({name}) is {size} bytes, its ctypes mirror {mirror.__name__} "
                     f"{ctypes.sizeof(mirror)}: hot_path.c and detectors/native disagree")

@@ -169,7 +169,18 @@ enum {
   SG_TIME = 128,       /* simulated time did not advance by one env step */
   SG_INPUTS = 256,     /* the action, observation or reward is non-finite or huge */
   SG_UNCHECKED = 512,  /* an action, observation or reward C cannot read: Python tests it */
+  SG_RING_ACTION = 1024,  /* the capsule ring's action row is not written: Python writes it */
 };
+
+/* The capsule ring (detectors/capsule.py's StateRing owns it): the read pushes the state after
+   each step and its action, so that a ring costs a copy, not a Python call. */
+typedef struct {
+  double* states;               /* rows x state_size */
+  double* actions;              /* rows x action_size */
+  int64_t rows, state_size, action_size;
+  int spec;                     /* mj_getState's signature */
+  int64_t head, count;          /* the next row to write; rows written, up to `rows` */
+} sg_ring;
 
 typedef struct {
   const mjModel* m;
@@ -228,6 +239,7 @@ typedef struct {
   int instability;
   double step_time, time_tol;
   double huge, huge_sq;         /* the instability limit on |x| and on |action|^2, |obs|^2 */
+  sg_ring* ring;                /* pushed on each step's read, or NULL */
   /* the previous read */
   const double* prev_flat;
   int prev_after_reset;
@@ -507,6 +519,32 @@ static int sg_test_inputs(const sg_reader* r, PyObject* action, PyObject* observ
 
 static void* sg_address(PyObject* obj) { return PyLong_AsVoidPtr(obj); }
 
+/* Copies `obj`, a C-contiguous float64 or float32 buffer of exactly n numbers, into `to` as
+   doubles: 1; 0 (nothing written) for anything else. */
+static int sg_copy_floats(PyObject* obj, double* to, int64_t n) {
+  Py_buffer view;
+  if (!PyObject_CheckBuffer(obj)) return 0;
+  if (PyObject_GetBuffer(obj, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+    PyErr_Clear();
+    return 0;
+  }
+  const char* f = view.format != NULL ? view.format : "B";
+  if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
+  int copied = 0;
+  if (f[1] == '\0' && view.len == (Py_ssize_t)view.itemsize * n) {
+    if (f[0] == 'd' && view.itemsize == 8) {
+      memcpy(to, view.buf, sizeof(double) * n);
+      copied = 1;
+    } else if (f[0] == 'f' && view.itemsize == 4) {
+      const float* x = (const float*)view.buf;
+      for (int64_t i = 0; i < n; i++) to[i] = (double)x[i];
+      copied = 1;
+    }
+  }
+  PyBuffer_Release(&view);
+  return copied;
+}
+
 /* simulate(meter address, ctrl, n) -> 0 | -1 (MuJoCo error: in the struct's `error`) | -2
    (`ctrl` is no float buffer of nu numbers, nothing ran: copy it into MjData.ctrl and call
    again with None). gymnasium's _step_mujoco_simulation: ctrl into MjData, n metered
@@ -521,28 +559,8 @@ static PyObject* sg_py_simulate(PyObject* self, PyObject* const* args, Py_ssize_
   long n = PyLong_AsLong(args[2]);
   if ((s == NULL || n == -1) && PyErr_Occurred()) return NULL;
   PyObject* ctrl = args[1];
-  if (ctrl != Py_None) {
-    Py_buffer view;
-    int nu = s->m->nu;
-    if (PyObject_GetBuffer(ctrl, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
-      PyErr_Clear();
-      return PyLong_FromLong(-2);
-    }
-    const char* f = view.format != NULL ? view.format : "B";
-    if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
-    int copied = 0;
-    if (f[1] == '\0' && view.len == (Py_ssize_t)view.itemsize * nu) {
-      if (f[0] == 'd' && view.itemsize == 8) {
-        memcpy(s->d->ctrl, view.buf, sizeof(double) * nu);
-        copied = 1;
-      } else if (f[0] == 'f' && view.itemsize == 4) {
-        const float* x = (const float*)view.buf;
-        for (int i = 0; i < nu; i++) s->d->ctrl[i] = (double)x[i];
-        copied = 1;
-      }
-    }
-    PyBuffer_Release(&view);
-    if (!copied) return PyLong_FromLong(-2);
+  if (ctrl != Py_None && !sg_copy_floats(ctrl, s->d->ctrl, s->m->nu)) {
+    return PyLong_FromLong(-2);
   }
   return PyLong_FromLong(sg_simulate(s, (int)n));
 }
@@ -551,7 +569,7 @@ static PyObject* sg_py_simulate(PyObject* self, PyObject* const* args, Py_ssize_
    proto) -> (Snapshot | None, failed bits). `proto` = (Snapshot type, layout, empty depth,
    empty geom pairs, empty excludes). The snapshot is built here when no contact was kept
    (None otherwise: Python copies the kept contacts out). With `action` None (a reset) the
-   inputs are not tested. */
+   inputs are not tested and the ring is not pushed. */
 static PyObject* sg_py_read(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {
   (void)self;
   if (nargs != 9) {
@@ -573,6 +591,15 @@ static PyObject* sg_py_read(PyObject* self, PyObject* const* args, Py_ssize_t na
     failed = sg_test_inputs(r, args[5], args[6], args[7]);
   } else if (r->instability && args[5] != Py_None) {
     failed |= SG_UNCHECKED;  /* a slow path runs anyway; Python tests what it needs */
+  }
+  sg_ring* g = r->ring;
+  if (g != NULL && args[5] != Py_None) {
+    mj_getState(r->m, r->d, g->states + g->head * g->state_size, g->spec);
+    if (!sg_copy_floats(args[5], g->actions + g->head * g->action_size, g->action_size)) {
+      failed |= SG_RING_ACTION;
+    }
+    g->head = g->head + 1 == g->rows ? 0 : g->head + 1;
+    if (g->count < g->rows) g->count++;
   }
   PyObject* snapshot = Py_None;
   Py_INCREF(Py_None);
@@ -624,7 +651,8 @@ static PyObject* sg_py_read(PyObject* self, PyObject* const* args, Py_ssize_t na
 static PyObject* sg_py_sizes(PyObject* self, PyObject* unused) {
   (void)self;
   (void)unused;
-  return Py_BuildValue("(LL)", (long long)sizeof(sg_meter), (long long)sizeof(sg_reader));
+  return Py_BuildValue("(LLL)", (long long)sizeof(sg_meter), (long long)sizeof(sg_reader),
+                       (long long)sizeof(sg_ring));
 }
 
 static PyMethodDef sg_methods[] = {
@@ -633,7 +661,7 @@ static PyMethodDef sg_methods[] = {
     {"read", (PyCFunction)(void (*)(void))sg_py_read, METH_FASTCALL,
      "read(reader, flat address, flat, frame, after_reset, action, observation, reward, "
      "proto) -> (Snapshot | None, failed)"},
-    {"sizes", sg_py_sizes, METH_NOARGS, "(sizeof sg_meter, sizeof sg_reader)"},
+    {"sizes", sg_py_sizes, METH_NOARGS, "(sizeof sg_meter, sizeof sg_reader, sizeof sg_ring)"},
     {NULL, NULL, 0, NULL},
 };
 
