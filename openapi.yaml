@@ -1180,6 +1180,68 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '503':
           description: rendering is not available on this server
+  /api/v1/runs/{run_id}/violations/{violation_id}/capsule/clip.gif:
+    get:
+      tags:
+      - capsules
+      summary: Clip Gif
+      operationId: clip_gif_api_v1_runs__run_id__violations__violation_id__capsule_clip_gif_get
+      security:
+      - HTTPBearer: []
+      parameters:
+      - name: run_id
+        in: path
+        required: true
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 64
+          title: Run Id
+      - name: violation_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 9007199254740991
+          minimum: 1
+          title: Violation Id
+      responses:
+        '200':
+          description: the capsule's states rendered as a looping animation
+          content:
+            image/gif: {}
+        '401':
+          description: missing or wrong bearer token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: unknown run
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: wrong state, or a frame that cannot be restored
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: request body too large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: invalid input
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: rendering is not available on this server
 components:
   schemas:
     AuditDivergence:
@@ -1500,6 +1562,10 @@ components:
           type: string
           title: Frame Url
           description: a rendered state, {k} from 0 to steps
+        clip_url:
+          type: string
+          title: Clip Url
+          description: all states rendered as a looping GIF
       type: object
       required:
       - run_id
@@ -1518,6 +1584,7 @@ components:
       - violations
       - states_url
       - frame_url
+      - clip_url
       title: CapsuleOut
       description: 'A violation''s capsule: the physics of the steps around it (detectors/capsule.py).'
     CheckpointList:

@@ -1,6 +1,7 @@
 """A violation's capsule: its metadata, its file (the states, as a download) and its states
-rendered as PNGs, on demand and cached (503 where this server cannot render). Plain `def`
-routes: they read SQLite and files, and rendering runs in FastAPI's thread pool."""
+rendered as PNGs and as a GIF clip, on demand and cached (503 where this server cannot
+render). Plain `def` routes: they read SQLite and files, and rendering runs in FastAPI's thread
+pool."""
 
 from __future__ import annotations
 
@@ -42,7 +43,8 @@ def capsule(daemon: DaemonDep, store: StoreDep, run_id: str = RunId,
                       complete=c.complete, state_spec=c.spec, state_size=c.states.shape[1],
                       action_size=c.actions.shape[1], bytes=row.file.bytes,
                       sha256=row.file.sha256, violations=[v.to_dict() for v in c.violations],
-                      states_url=f"{url}/states", frame_url=url + "/frames/{k}.png")
+                      states_url=f"{url}/states", frame_url=url + "/frames/{k}.png",
+                      clip_url=f"{url}/clip.gif")
 
 
 @router.get("/states", response_class=Response, responses={200: {
@@ -71,21 +73,50 @@ def _rendered(root: FilePath, row: CapsuleRow, config_json: str) -> tuple[bytes,
         env.close()
 
 
-@router.get("/frames/{k}.png", response_class=Response, responses={200: {
-    "content": {"image/png": {}}, "description": "state k of the capsule, rendered"}})
-def frame_png(daemon: DaemonDep, store: StoreDep, run_id: str = RunId,
-              violation_id: int = ViolationId, k: int = Path(ge=0, le=MAX_INT)) -> Response:
+@functools.lru_cache(maxsize=CACHED_CAPSULES)
+def _clip(root: FilePath, row: CapsuleRow, config_json: str) -> bytes:
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    from service.capsule.render import gif
+
+    frames = [np.asarray(Image.open(io.BytesIO(p)).convert("RGB"))
+              for p in _rendered(root, row, config_json)]
+    return gif(frames)
+
+
+def _run_config(store: StoreDep, run_id: str) -> str:
+    """The run's config JSON to render with, or RenderingUnavailable naming why not."""
     from service.capsule.render import unavailable
     from service.errors import RenderingUnavailable
 
-    root, row = _stored(daemon, store, run_id, violation_id)
-    if k > row.steps:
-        raise InvalidValue("k", k, f"must be a state of the capsule, 0..{row.steps}")
     reason = unavailable()
     if reason is not None:
         raise RenderingUnavailable(reason)
     found = store.run_row(run_id)
     if found is None:
         raise RunNotFound(run_id)
-    return Response(_rendered(root, row, found[1])[k], media_type="image/png",
+    return found[1]
+
+
+@router.get("/frames/{k}.png", response_class=Response, responses={200: {
+    "content": {"image/png": {}}, "description": "state k of the capsule, rendered"}})
+def frame_png(daemon: DaemonDep, store: StoreDep, run_id: str = RunId,
+              violation_id: int = ViolationId, k: int = Path(ge=0, le=MAX_INT)) -> Response:
+    root, row = _stored(daemon, store, run_id, violation_id)
+    if k > row.steps:
+        raise InvalidValue("k", k, f"must be a state of the capsule, 0..{row.steps}")
+    return Response(_rendered(root, row, _run_config(store, run_id))[k], media_type="image/png",
+                    headers={"Cache-Control": "max-age=3600"})
+
+
+@router.get("/clip.gif", response_class=Response, responses={200: {
+    "content": {"image/gif": {}},
+    "description": "the capsule's states rendered as a looping animation"}})
+def clip_gif(daemon: DaemonDep, store: StoreDep, run_id: str = RunId,
+             violation_id: int = ViolationId) -> Response:
+    root, row = _stored(daemon, store, run_id, violation_id)
+    return Response(_clip(root, row, _run_config(store, run_id)), media_type="image/gif",
                     headers={"Cache-Control": "max-age=3600"})

@@ -166,6 +166,7 @@ class CapsuleOut(BaseModel):
     violations: list[dict[str, Any]] = Field(description="the violating step's violations")
     states_url: str = Field(description="the capsule file (safetensors: states, actions)")
     frame_url: str = Field(description="a rendered state, {k} from 0 to steps")
+    clip_url: str = Field(description="all states rendered as a looping GIF")
 
 
 class ViolationList(BaseModel):

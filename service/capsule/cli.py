@@ -39,6 +39,7 @@ def add_command(sub: Any) -> None:
     p.add_argument("run")
     p.add_argument("violation_id", type=int)
     p.add_argument("--data-dir", required=True, type=Path)
-    p.add_argument("--render", metavar="OUT", help="also render it: OUT.gif (an animation) "
-                   "or a directory (one PNG a state); needs the render extra and a GL backend")
+    p.add_argument("--render", metavar="OUT", help="also render it: OUT.gif or OUT.mp4 (an "
+                   "animation) or a directory (one PNG a state); needs the render extra and "
+                   "a GL backend")
     p.set_defaults(func=cmd_capsule)

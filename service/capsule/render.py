@@ -133,23 +133,67 @@ def png(image: NDArray[np.uint8]) -> bytes:
     return out.getvalue()
 
 
+VIDEO_FORMATS = (".gif", ".mp4")
+
+
+def _ffmpeg_writer() -> Any:
+    """imageio-ffmpeg's frame writer (the render extra ships its ffmpeg binary), or None."""
+    try:
+        from imageio_ffmpeg import write_frames
+    except ImportError:
+        return None
+    return write_frames
+
+
 def check_output(out: Path) -> None:
-    """InvalidValue unless `out` is something `render_to` writes."""
-    if out.suffix and out.suffix != ".gif":
-        raise InvalidValue("render", str(out), "must end in .gif or name a directory of PNGs "
-                                               "(other formats need an encoder simguard "
-                                               "does not ship)")
+    """InvalidValue unless `out` is something `render_to` writes; RenderingUnavailable when
+    its encoder is missing here."""
+    if out.suffix and out.suffix not in VIDEO_FORMATS:
+        raise InvalidValue("render", str(out), "must end in .gif or .mp4, or name a "
+                                               "directory of PNGs")
+    if out.suffix == ".mp4" and _ffmpeg_writer() is None:
+        raise RenderingUnavailable("an .mp4 needs imageio-ffmpeg (pip install "
+                                   "'simguard[render]'); .gif and PNGs need only pillow")
+
+
+def gif(frames: list[NDArray[np.uint8]]) -> bytes:
+    """An animated GIF of `frames` at FPS, looping."""
+    from PIL import Image
+
+    first, *rest = [Image.fromarray(f) for f in frames]
+    out = io.BytesIO()
+    first.save(out, format="GIF", save_all=True, append_images=rest, duration=1000 // FPS,
+               loop=0)
+    return out.getvalue()
+
+
+def mp4(frames: list[NDArray[np.uint8]], out: Path) -> None:
+    """An H.264 MP4 of `frames` at FPS (yuv420p: plays in browsers and players)."""
+    write_frames = _ffmpeg_writer()
+    if write_frames is None:
+        check_output(out)  # raises with the reason
+    height, width = frames[0].shape[:2]
+    writer = write_frames(str(out), (width, height), fps=FPS, codec="libx264",
+                          pix_fmt_out="yuv420p", macro_block_size=8,
+                          ffmpeg_log_level="error")
+    writer.send(None)
+    try:
+        for f in frames:
+            writer.send(np.ascontiguousarray(f))
+    finally:
+        writer.close()
 
 
 def render_to(stored: StoredCapsule, out: Path) -> Path:
-    """Render to `out`: an animated GIF (`.gif`) or a directory of PNGs (0000.png, ...)."""
+    """Render to `out`: an animated GIF (`.gif`), an MP4 (`.mp4`) or a directory of PNGs
+    (0000.png, ...)."""
     check_output(out)
     frames = render_frames(stored.capsule, _model_of(stored))
-    from PIL import Image
-
     if out.suffix == ".gif":
-        first, *rest = [Image.fromarray(f) for f in frames]
-        first.save(out, save_all=True, append_images=rest, duration=1000 // FPS, loop=0)
+        out.write_bytes(gif(frames))
+        return out
+    if out.suffix == ".mp4":
+        mp4(frames, out)
         return out
     out.mkdir(parents=True, exist_ok=True)
     for k, f in enumerate(frames):

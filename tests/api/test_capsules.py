@@ -104,6 +104,15 @@ def test_a_rendered_frame_is_a_png_over_http(tmp_path: Path) -> None:
         image = np.asarray(Image.open(io.BytesIO(r.content)).convert("RGB"))
         assert image.shape == (240, 320, 3)
         assert (image[:2] == (255, 0, 0)).all()  # the violating step's frame is framed red
+        clip = get(m["clip_url"])
+        assert clip.status_code == 200 and clip.headers["content-type"] == "image/gif"
+        animation = Image.open(io.BytesIO(clip.content))
+        assert animation.size == (320, 240) and animation.n_frames > 1
+        shown = 0  # ms; pillow merges a frame identical to the one before into its time
+        for k in range(animation.n_frames):
+            animation.seek(k)
+            shown += animation.info["duration"]
+        assert shown == (m["steps"] + 1) * 100  # every state, 10 a second
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=60)

@@ -34,8 +34,8 @@ def _x(image: np.ndarray, red: bool) -> float:
     return float(cols.mean())
 
 
-def test_a_rendered_crossing_shows_the_ball_on_both_sides(
-        make_run: Callable[..., Run], tmp_path: Path) -> None:
+def _crossing(make_run: Callable[..., Run], tmp_path: Path) -> tuple[str, Path, int, int, int]:
+    """(run id, data dir, violation id, at, steps) of a stored ThinWall crossing's capsule."""
     run = make_run(env_id=THINWALL_ID, seed=0, **FAST)
     run.step(600)
     run.close()
@@ -43,14 +43,24 @@ def test_a_rendered_crossing_shows_the_ball_on_both_sides(
     vid, at, steps = connect(data / DB_NAME).execute(
         "SELECT c.violation_id, c.at, c.steps FROM capsules c JOIN violations v ON "
         "v.id = c.violation_id WHERE v.detector='tunnelling' ORDER BY c.violation_id").fetchone()
-    out = tmp_path / "frames"
+    return run.id, data, vid, at, steps
+
+
+def _render(run_id: str, data: Path, vid: int, out: Path) -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "service.cli", "capsule", run.id, str(vid), "--data-dir",
+        [sys.executable, "-m", "service.cli", "capsule", run_id, str(vid), "--data-dir",
          str(data), "--render", str(out)], env={**os.environ, "MUJOCO_GL": "egl"},
         capture_output=True, text=True, timeout=300)
-    if "rendering is not available" in done.stderr:
+    if "rendering is not available" in done.stderr or "needs imageio-ffmpeg" in done.stderr:
         pytest.skip(done.stderr.strip())
     assert done.returncode == 0, done.stderr
+
+
+def test_a_rendered_crossing_shows_the_ball_on_both_sides(
+        make_run: Callable[..., Run], tmp_path: Path) -> None:
+    run_id, data, vid, at, steps = _crossing(make_run, tmp_path)
+    out = tmp_path / "frames"
+    _render(run_id, data, vid, out)
     frames = [np.asarray(Image.open(out / f"{k:04d}.png").convert("RGB"))
               for k in range(steps + 1)]
     assert len(list(out.iterdir())) == steps + 1
@@ -58,3 +68,18 @@ def test_a_rendered_crossing_shows_the_ball_on_both_sides(
         ball, wall = _x(image, red=True), _x(image, red=False)
         assert (ball < wall) if k <= at else (ball > wall), (k, at, ball, wall)
     assert (frames[at + 1][:2] == (255, 0, 0)).all()  # the violating step's frame
+
+
+def test_an_mp4_holds_every_state(make_run: Callable[..., Run], tmp_path: Path) -> None:
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="mp4: the render extra")
+    run_id, data, vid, at, steps = _crossing(make_run, tmp_path)
+    out = tmp_path / "crossing.mp4"
+    _render(run_id, data, vid, out)
+    assert out.read_bytes()[4:8] == b"ftyp"  # an ISO media file
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    frames = [np.frombuffer(f, np.uint8).reshape(240, 320, 3) for f in reader]
+    assert tuple(meta["size"]) == (320, 240) and len(frames) == steps + 1
+    # lossy, but the red frame around the violating step's state survives encoding
+    edge = frames[at + 1][:2, 40:-40].astype(int)
+    assert (edge[..., 0] > 180).all() and (edge[..., 1] < 80).all(), edge.mean(axis=(0, 1))
