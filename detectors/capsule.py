@@ -96,28 +96,37 @@ class _Open:
 
     __slots__ = ("actions", "at", "frame", "remaining", "states", "violations")
 
-    def __init__(self, frame: int, states: list[NDArray[np.float64]],
+    def __init__(self, frame: int, at: int, states: list[NDArray[np.float64]],
                  actions: list[NDArray[np.float64]], violations: tuple[Violation, ...],
                  remaining: int) -> None:
-        self.frame, self.states, self.actions = frame, states, actions
-        self.at = len(actions) - 1
+        self.frame, self.at, self.states, self.actions = frame, at, states, actions
         self.violations, self.remaining = violations, remaining
 
 
 class StateRing:
-    """The states after the last `before + 1` steps and the one before them, their actions,
-    and the capsules being collected."""
+    """The states after the last `before + 1 + lag` steps and the one before them, their
+    actions and frames, and the capsules being collected.
+
+    A reset writes its state as a start row (no step led to it): a window never reaches back
+    across one. `lag`: findings may come up to this many steps after their step (deferred
+    detection); the ring keeps those steps too, so that a late finding still gets its window.
+    """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, before: int, after: int,
-                 action_size: int, env_id: str | None) -> None:
-        if before < 0 or after < 0:
-            raise ValueError(f"capsule_before and capsule_after must be >= 0, got "
-                             f"{before} and {after}")
-        self.model, self.data, self.after, self.env_id = model, data, after, env_id
+                 action_size: int, env_id: str | None, lag: int = 0) -> None:
+        if before < 0 or after < 0 or lag < 0:
+            raise ValueError(f"capsule_before, capsule_after and capsule_lag must be >= 0, got "
+                             f"{before}, {after} and {lag}")
+        self.model, self.data, self.before, self.after = model, data, before, after
+        self.env_id = env_id
         size = mujoco.mj_stateSize(model, CAPSULE_STATE)
-        # `before` steps, the violating one, and the state the first of them began from
-        self.states = np.zeros((before + 2, size))
-        self.actions = np.zeros((before + 2, action_size))
+        # `before` steps, the violating one, the state the first of them began from, and the
+        # steps a late finding may arrive after
+        rows = before + 2 + lag
+        self.states = np.zeros((rows, size))
+        self.actions = np.zeros((rows, action_size))
+        self.frames = np.full(rows, -1, dtype=np.int64)
+        self.starts = np.zeros(rows, dtype=np.uint8)
         # row views made once: indexing a row each step would cost a view per step
         self._state_rows = list(self.states)
         self._action_rows = list(self.actions)
@@ -125,16 +134,26 @@ class StateRing:
         # pushes rows (detectors/native) updates them
         self._ring = RingStruct(
             states=self.states.ctypes.data, actions=self.actions.ctypes.data if action_size else 0,
-            rows=len(self.states), state_size=size, action_size=action_size, spec=CAPSULE_STATE,
-            head=0, count=0)
+            frames=self.frames.ctypes.data, starts=self.starts.ctypes.data, rows=rows,
+            state_size=size, action_size=action_size, spec=CAPSULE_STATE, head=0, count=0)
         self._open: list[_Open] = []
         self.finished: deque[Capsule] = deque(maxlen=KEPT_CAPSULES)
 
-    def reset(self) -> None:
-        """A new episode: the state now begins the ring; open capsules end here."""
+    def reset(self, frame: int) -> None:
+        """A new episode (or a state put there by mj_setState) before the step of `frame`:
+        the state now starts a window; open capsules end here."""
         self.close_open()
-        mujoco.mj_getState(self.model, self.data, self._state_rows[0], CAPSULE_STATE)
-        self._ring.head, self._ring.count = 1 % len(self._state_rows), 1
+        ring = self._ring
+        i = ring.head
+        mujoco.mj_getState(self.model, self.data, self._state_rows[i], CAPSULE_STATE)
+        self.frames[i], self.starts[i] = frame, 1
+        self._advance()
+
+    def _advance(self) -> None:
+        ring = self._ring
+        ring.head = ring.head + 1 if ring.head + 1 < len(self._state_rows) else 0
+        if ring.count < len(self._state_rows):
+            ring.count += 1
 
     @property
     def address(self) -> int:
@@ -146,15 +165,13 @@ class StateRing:
         """Some capsule is still recording its after-steps."""
         return bool(self._open)
 
-    def push(self, action: Any) -> None:
-        """The state after a step taken with `action` (the hot path: one copy each)."""
-        ring = self._ring
-        i = ring.head
+    def push(self, action: Any, frame: int) -> None:
+        """The state after the step of `frame`, taken with `action` (one copy each)."""
+        i = self._ring.head
         mujoco.mj_getState(self.model, self.data, self._state_rows[i], CAPSULE_STATE)
         np.copyto(self._action_rows[i], action)
-        ring.head = i + 1 if i + 1 < len(self._state_rows) else 0
-        if ring.count < len(self._state_rows):
-            ring.count += 1
+        self.frames[i], self.starts[i] = frame, 0
+        self._advance()
         if self._open:
             self._extend(i)
 
@@ -179,20 +196,33 @@ class StateRing:
                 self.finished.append(self._capsule(c, complete=True))
         self._open = still
 
-    def open(self, frame: int, violations: tuple[Violation, ...]) -> None:
-        """A violating step (the newest ring row) opens a capsule."""
-        n, cap = self._ring.count, len(self._state_rows)
-        order = [(self._ring.head - n + k) % cap for k in range(n)]
-        states = [self.states[j].copy() for j in order]
-        # the oldest row's action is not part of the window: its state is the start
-        actions = [self.actions[j].copy() for j in order[1:]]
-        if not actions:  # no state before the step (the ring saw no reset): nothing to replay
-            return
-        c = _Open(frame, states, actions, violations, self.after)
-        if self.after == 0:
-            self.finished.append(self._capsule(c, complete=True))
+    def open(self, frame: int, violations: tuple[Violation, ...]) -> bool:
+        """A capsule for the violating step of `frame`: the newest row's step inline, an
+        earlier one for a late finding (then the steps since are its after-steps already).
+        False when the ring no longer holds that step, or holds no state before it."""
+        ring, cap = self._ring, len(self._state_rows)
+        n = ring.count
+        order = [(ring.head - n + k) % cap for k in range(n)]
+        at = next((k for k in range(n - 1, -1, -1)
+                   if self.frames[order[k]] == frame and not self.starts[order[k]]), None)
+        if at is None or at == 0:
+            return False
+        first = at - 1  # the row the window starts from: back to `before` steps or a reset
+        while first > 0 and at - first < self.before + 1 and not self.starts[order[first]]:
+            first -= 1
+        last = at  # forward: the after-steps already taken, up to a reset
+        while (last + 1 < n and last - at < self.after
+               and not self.starts[order[last + 1]]):
+            last += 1
+        rows = order[first:last + 1]
+        c = _Open(frame, at - first - 1, [self.states[j].copy() for j in rows],
+                  [self.actions[j].copy() for j in rows[1:]], violations,
+                  self.after - (last - at))
+        if c.remaining <= 0 or last + 1 < n:  # complete, or a reset came first
+            self.finished.append(self._capsule(c, complete=c.remaining <= 0))
         else:
             self._open.append(c)
+        return True
 
     def close_open(self) -> None:
         """The episode or run ends: the open capsules are finished as they are."""

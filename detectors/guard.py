@@ -61,13 +61,16 @@ class GuardConfig:
     # `info["guard_record"]` carries what the detectors need, for a `RecordChecker` elsewhere
     # (another process) to check later, and there is no `info["violations"]`.
     inline: bool = True
-    # Violation capsules (detectors/capsule.py, inline detection only): the states of this many
+    # Violation capsules (detectors/capsule.py): the states of this many
     # steps before a violating step and after it (e.g. CAPSULE_BEFORE, CAPSULE_AFTER: 30, 10).
     # Off by default (0, 0: no ring): the ring costs about a microsecond a step, as much as the
     # rest of the guard on the smallest models; the service turns it on for the runs it keeps
     # capsules of.
     capsule_before: int = 0
     capsule_after: int = 0
+    # Deferred detection: findings come up to this many steps after their step; the ring
+    # keeps those steps too, so that `late_capsule` can still cut the window.
+    capsule_lag: int = 0
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.detectors) - set(DETECTOR_ORDER))
@@ -78,14 +81,14 @@ class GuardConfig:
         if not (isinstance(self.min_severity, int | float) and self.min_severity >= 1.0):
             raise ValueError(
                 f"GuardConfig.min_severity must be a number >= 1, got {self.min_severity!r}")
-        for name in ("capsule_before", "capsule_after"):
+        for name in ("capsule_before", "capsule_after", "capsule_lag"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 0):
                 raise ValueError(f"GuardConfig.{name} must be an int >= 0, got {value!r}")
 
     @property
     def capsules(self) -> bool:
-        return self.inline and (self.capsule_before > 0 or self.capsule_after > 0)
+        return self.capsule_before > 0 or self.capsule_after > 0
 
 
 def env_id_of(env: gym.Env) -> str | None:
@@ -381,7 +384,8 @@ class PhysicsGuard(gym.Wrapper):
         self.counts: Counter[str] = Counter()
         cfg = self.guard_config
         self.ring = StateRing(model, data, cfg.capsule_before, cfg.capsule_after,
-                              _action_size(env.action_space), env_id) if cfg.capsules else None
+                              _action_size(env.action_space), env_id,
+                              cfg.capsule_lag) if cfg.capsules else None
         # the native read pushes the ring itself; else the step does
         self._read_pushes = self.ring is not None and self._reader.attach_ring(self.ring)
         self._taken: deque[Capsule] = deque(maxlen=KEPT_CAPSULES)
@@ -396,7 +400,7 @@ class PhysicsGuard(gym.Wrapper):
         it got); one of the newest KEPT_CAPSULES finished ones."""
         if self.ring is None:
             raise LookupError("this guard keeps no capsules (GuardConfig.capsule_before and "
-                              "capsule_after are 0, or detection is deferred)")
+                              "capsule_after are 0)")
         for c in reversed((*self._taken, *self.ring.finished)):
             if c.frame == violation.frame:
                 return c
@@ -406,6 +410,14 @@ class PhysicsGuard(gym.Wrapper):
             raise LookupError(f"violation.frame={violation.frame}: no capsule of that step "
                               f"(kept: frames {kept})")
         return found
+
+    def late_capsule(self, violations: tuple[Violation, ...]) -> bool:
+        """Deferred detection: open the capsule of the step these violations (found later, all
+        of one frame) belong to; False when there is no ring or it no longer holds that step
+        (a finding later than `capsule_lag`, or one from before a reset's window)."""
+        if self.ring is None or not violations:
+            return False
+        return self.ring.open(violations[0].frame, tuple(violations))
 
     def take_capsules(self) -> list[Capsule]:
         """The capsules finished since the last call (they stay findable by `capsule`)."""
@@ -421,7 +433,7 @@ class PhysicsGuard(gym.Wrapper):
         the run ends, or the physics was put into another state (mj_setState) that a window
         reaching back across it could not replay."""
         if self.ring is not None:
-            self.ring.reset()
+            self.ring.reset(self.frame)
 
     def checker(self) -> RecordChecker:
         """A checker for this guard's records (deferred detection)."""
@@ -432,7 +444,7 @@ class PhysicsGuard(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         self.snapshot = self._reader.read(self.frame, after_reset=True)
         if self.ring is not None:
-            self.ring.reset()
+            self.ring.reset(self.frame)
         if self.guard_config.inline:
             info["violations"] = []
         else:
@@ -444,7 +456,7 @@ class PhysicsGuard(gym.Wrapper):
         compared with, as after a reset."""
         self.snapshot = self._reader.read(self.frame, after_reset=True)
         if self.ring is not None:
-            self.ring.reset()
+            self.ring.reset(self.frame)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         fused = self._reader.closes_meter  # the native read closes the metered step
@@ -457,19 +469,19 @@ class PhysicsGuard(gym.Wrapper):
             raise
         if not fused:
             self.meter.finish()
-        if not self.guard_config.inline:
-            self.snapshot = self._reader.read(self.frame)
-            self.frame += 1
-            info["guard_record"] = GuardRecord(self.snapshot, action, obs, float(reward))
-            return obs, reward, terminated, truncated, info
         cur, failed = self._reader.read_tested(self.frame, False, action, obs, reward)
         ring = self.ring
         if ring is not None:
             if not self._read_pushes:
-                ring.push(action)
+                ring.push(action, self.frame)
             elif failed & RING_ACTION or ring.collecting:
                 ring.pushed(action, not failed & RING_ACTION)
             failed &= ~RING_ACTION
+        if not self.guard_config.inline:
+            self.snapshot = cur
+            self.frame += 1
+            info["guard_record"] = GuardRecord(cur, action, obs, float(reward))
+            return obs, reward, terminated, truncated, info
         found = self.suite.run_tested(self.snapshot, cur, failed, action, obs,
                                       reward) if failed else []
         if found:

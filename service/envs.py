@@ -129,6 +129,13 @@ def profile_in_use(config: RunConfig) -> Profile | None:
     return Profile(model=config.env_id) if config.guard else None
 
 
+# Deferred detection: records go to the detector process in batches of `detection_lag`, at
+# most two batches in flight (service/detection/process.py), so a finding comes at most about
+# three lags after its step; the capsule ring keeps that many more states (a finding later
+# than this gets no capsule), within a bound on its memory.
+MAX_CAPSULE_LAG = 3000
+
+
 def make_env(config: RunConfig) -> tuple[gym.Env, PhysicsGuard | None]:
     env = _raw_env(config)
     mujoco_env = is_mujoco(env)
@@ -139,10 +146,13 @@ def make_env(config: RunConfig) -> tuple[gym.Env, PhysicsGuard | None]:
     if guard_on:
         # no capsules stored: no ring either
         before, after = (CAPSULE_BEFORE, CAPSULE_AFTER) if config.capsule_max else (0, 0)
+        inline = config.detection == "inline"
         guard = PhysicsGuard(env, GuardConfig(profile=profile_in_use(config),
                                               detectors=config.guard_detectors or DETECTOR_ORDER,
-                                              inline=config.detection == "inline",
-                                              capsule_before=before, capsule_after=after))
+                                              inline=inline, capsule_before=before,
+                                              capsule_after=after,
+                                              capsule_lag=0 if inline else min(
+                                                  3 * config.detection_lag, MAX_CAPSULE_LAG)))
         return guard, guard
     return env, None
 

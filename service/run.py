@@ -332,6 +332,9 @@ class Run:
         episode = t.episode if t is not None else self.state.episode_id
         self._violations += [(frame, episode, v.to_dict(), cfg.on_violation) for v in violations]
         glitch = replace(t, violations=violations) if t is not None else None
+        if self.guard is not None and self.guard.late_capsule(violations):
+            # queued now: the restore below ends the window, its commit stores it
+            keep_finished(self.storage, self.guard, cfg.capsule_max)
         if cfg.on_violation == "rollback" and frame >= self.oldest_restorable_frame():
             self.restore(frame, mode="exact", reason="late violation",
                          pending=(glitch,) if glitch is not None else ())

@@ -84,6 +84,8 @@ class RingStruct(ctypes.Structure):
     _fields_ = (
         ("states", ctypes.c_void_p),
         ("actions", ctypes.c_void_p),
+        ("frames", ctypes.c_void_p),
+        ("starts", ctypes.c_void_p),
         ("rows", ctypes.c_int64),
         ("state_size", ctypes.c_int64),
         ("action_size", ctypes.c_int64),

@@ -177,6 +177,8 @@ enum {
 typedef struct {
   double* states;               /* rows x state_size */
   double* actions;              /* rows x action_size */
+  int64_t* frames;              /* rows: the frame of the step each row is the result of */
+  uint8_t* starts;              /* rows: 1 = a reset state (no step led to it) */
   int64_t rows, state_size, action_size;
   int spec;                     /* mj_getState's signature */
   int64_t head, count;          /* the next row to write; rows written, up to `rows` */
@@ -594,6 +596,10 @@ static PyObject* sg_py_read(PyObject* self, PyObject* const* args, Py_ssize_t na
   }
   sg_ring* g = r->ring;
   if (g != NULL && args[5] != Py_None) {
+    long long frame = PyLong_AsLongLong(args[3]);
+    if (frame == -1 && PyErr_Occurred()) return NULL;
+    g->frames[g->head] = (int64_t)frame;
+    g->starts[g->head] = 0;
     mj_getState(r->m, r->d, g->states + g->head * g->state_size, g->spec);
     if (!sg_copy_floats(args[5], g->actions + g->head * g->action_size, g->action_size)) {
       failed |= SG_RING_ACTION;

@@ -121,3 +121,59 @@ def test_short_pre_window_after_reset_and_zero_disables() -> None:
         off.capsule(found[0])
     with pytest.raises(ValueError, match="capsule_after must be an int >= 0, got -1"):
         GuardConfig(capsule_after=-1)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_a_late_finding_gets_the_window_the_inline_guard_cuts(native: bool) -> None:
+    """Deferred detection: findings come `lag` steps late, checked from the guard's records;
+    `late_capsule` cuts the same window (states, actions, violating step) from the ring as the
+    inline guard on the identical env and actions, across episode resets."""
+    scenes.register_envs()
+    lag = 25
+    window = {"capsule_before": CAPSULE_BEFORE, "capsule_after": CAPSULE_AFTER, "native": native}
+    inline = PhysicsGuard(gym.make(scenes.THINWALL_ID), GuardConfig(**window))
+    late = PhysicsGuard(gym.make(scenes.THINWALL_ID),
+                        GuardConfig(inline=False, capsule_lag=lag, **window))
+    checker = late.checker()
+    rng = np.random.default_rng(5)
+    pending: list[tuple[int, Any]] = []
+    made = 0
+    for episode in range(30):  # frames run on across episodes, as in a Run
+        inline.reset(seed=episode)
+        _, late_info = late.reset(seed=episode)
+        pending.append((late.frame, late_info["guard_record"]))
+        for _ in range(120):
+            action = int(rng.integers(0, inline.action_space.n))
+            *_, term, trunc, _ = inline.step(action)
+            frame = late.frame
+            *_, late_info = late.step(action)
+            pending.append((frame, late_info["guard_record"]))
+            while pending and pending[0][0] <= late.frame - lag:  # arrives `lag` steps late
+                _, record = pending.pop(0)
+                found = checker.check(record)
+                if found:
+                    made += late.late_capsule(tuple(found))
+            if term or trunc:
+                break
+    assert made >= 5, made  # some windows reach across a reset, some came in after one
+    inline.end_capsules()
+    late.end_capsules()
+    mine = {c.frame: c for c in late.take_capsules()}
+    theirs = {c.frame: c for c in inline.take_capsules()}
+    assert mine and set(mine) <= set(theirs)
+    for frame, c in mine.items():
+        ref = theirs[frame]
+        assert (c.at, c.steps, c.complete) == (ref.at, ref.steps, ref.complete), frame
+        assert np.array_equal(c.states, ref.states) and np.array_equal(c.actions, ref.actions)
+        assert [v.message for v in c.violations] == [v.message for v in ref.violations]
+        assert resimulate(gym.make(scenes.THINWALL_ID), c) is None
+
+
+def test_a_finding_later_than_the_ring_gets_no_capsule() -> None:
+    guard, found, _ = _run("Hopper-v5", FLAG_AT + 1, capsule_before=5, capsule_after=2)
+    assert guard.ring is not None and len(guard.ring.states) == 7
+    _, _, _, _, _ = guard.step(np.zeros(guard.action_space.shape))
+    assert guard.late_capsule(tuple(found))  # one step late: still in the ring
+    for _ in range(8):
+        guard.step(np.zeros(guard.action_space.shape))
+    assert not guard.late_capsule(tuple(found))  # gone

@@ -152,3 +152,29 @@ def test_frames_unchecked_at_a_crash_are_checked_on_reopen(tmp_path: Path) -> No
 @pytest.mark.parametrize("frames", [201, 233, 260, 333, 410, 499, 555, 620, 777, 901])
 def test_sigkill_trials_with_deferred_detection(tmp_path: Path, frames: int) -> None:
     _kill_and_reopen(tmp_path, frames)
+
+
+@pytest.mark.parametrize("policy", ["rollback", "alert"])
+def test_late_crossings_keep_capsules_that_replay(tmp_path: Path, policy: str) -> None:
+    """A deferred run's ring keeps the steps a finding can be late by (three lags), so every
+    crossing found up to 150 frames late (and rolled back, or only recorded) still has its
+    window stored, and it replays bit for bit."""
+    from service.capsule.replay import load, replay
+    from service.errors import CapsuleNotFound
+
+    run = Run.create(_config(on_violation=policy, learning_starts=10**6), tmp_path / "d")
+    run.step(800)
+    run.close()
+    crossings = [v for v in Run.open(tmp_path / "d", run.id).violations()
+                 if v.violation.detector == "tunnelling"]
+    assert crossings, "800 random frames on ThinWall-v0 crossed no wall"
+    replayed = 0
+    for v in crossings:
+        try:
+            stored = load(tmp_path / "d", run.id, v.id)
+        except CapsuleNotFound:
+            continue
+        assert stored.capsule.frame == v.frame
+        assert replay(stored).mismatch is None
+        replayed += 1
+    assert replayed == len(crossings), (replayed, len(crossings))
