@@ -10,6 +10,7 @@ import argparse
 import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, NoReturn
 
 from pydantic import ValidationError
@@ -44,7 +45,7 @@ def _cmd_scan(args: argparse.Namespace) -> int:
     if args.detectors is not None:
         detectors = detector_selection(args.detectors, "--detectors")
     report = scan(args.env_id, args.steps, seed=args.seed, zero_actions=args.zero_actions,
-                  profile=profile, detectors=detectors)
+                  profile=profile, detectors=detectors, capsule_dir=args.capsules)
     print(report.table())
     return 0
 
@@ -64,6 +65,9 @@ def build_parser(train_flags: bool = True) -> argparse.ArgumentParser:
                    help="a profile JSON file (default: the shipped one, else the model's)")
     p.add_argument("--detectors", type=name_list, metavar="A,B",
                    help="the detectors to run (default: all)")
+    p.add_argument("--capsules", type=Path, metavar="DIR",
+                   help="write each violation's capsule (the 30 steps before it, 10 after) to "
+                        "DIR; `simguard capsule --file` replays and renders one")
     p.set_defaults(func=_cmd_scan)
     add_subcommands(sub, config_flags=train_flags)
     add_serve_commands(sub)

@@ -1,16 +1,20 @@
-"""`simguard scan`: run the guard over a named environment and report what it found."""
+"""`simguard scan`: run the guard over a named environment and report what it found; with a
+capsule directory, each violation's capsule (the physics around it) is written there as a file
+`simguard capsule --file` replays and renders."""
 
 from __future__ import annotations
 
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import scenes
 from detectors import DETECTOR_ORDER, GuardConfig, PhysicsGuard, Profile
+from detectors.capsule import CAPSULE_AFTER, CAPSULE_BEFORE, Capsule
 
 
 @dataclass
@@ -21,6 +25,7 @@ class ScanReport:
     violations: Counter[str] = field(default_factory=Counter)
     raw_us_per_step: float = 0.0
     guarded_us_per_step: float = 0.0
+    capsules: list[Path] = field(default_factory=list)
 
     @property
     def overhead(self) -> float:
@@ -34,20 +39,40 @@ class ScanReport:
         rows += [("env.step raw (us)", f"{self.raw_us_per_step:.1f}"),
                  ("env.step guarded (us)", f"{self.guarded_us_per_step:.1f}"),
                  ("guard overhead", f"{self.overhead:+.1%}")]
+        if self.capsules:
+            rows.append(("capsules written", f"{len(self.capsules)} in "
+                                             f"{self.capsules[0].parent}"))
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
+def capsule_file_name(capsule: Capsule) -> str:
+    return f"capsule-{capsule.frame:08d}.safetensors"
+
+
+def _write_capsules(done: list[Capsule], directory: Path, report: ScanReport) -> None:
+    from service.storage.capsule_file import encode_capsule
+
+    for c in done:
+        path = directory / capsule_file_name(c)
+        path.write_bytes(encode_capsule(c))
+        report.capsules.append(path)
+
+
 def scan(env_id: str, steps: int, seed: int = 0, zero_actions: bool = False,
-         profile: Profile | None = None,
-         detectors: tuple[str, ...] | None = None) -> ScanReport:
+         profile: Profile | None = None, detectors: tuple[str, ...] | None = None,
+         capsule_dir: Path | None = None) -> ScanReport:
     """Step a raw and a guarded copy of env_id with the same actions, interleaved in blocks.
     `profile` None: the shipped one for env_id, else the model's defaults; `detectors` None:
-    all."""
+    all. `capsule_dir`: write each violation's capsule there (created if missing)."""
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     scenes.register_envs()
-    config = GuardConfig(profile=profile, detectors=detectors or DETECTOR_ORDER)
+    window = ({"capsule_before": CAPSULE_BEFORE, "capsule_after": CAPSULE_AFTER}
+              if capsule_dir is not None else {})
+    if capsule_dir is not None:
+        capsule_dir.mkdir(parents=True, exist_ok=True)
+    config = GuardConfig(profile=profile, detectors=detectors or DETECTOR_ORDER, **window)
     raw, guarded = gym.make(env_id), PhysicsGuard(gym.make(env_id), config)
     rng = np.random.default_rng(seed)
     space = raw.action_space
@@ -74,11 +99,17 @@ def scan(env_id: str, steps: int, seed: int = 0, zero_actions: bool = False,
             if term or trunc:
                 guarded.reset()
                 report.episodes += 1
+            if capsule_dir is not None and guarded.ring is not None \
+                    and guarded.ring.finished:
+                _write_capsules(guarded.take_capsules(), capsule_dir, report)
         t2 = time.perf_counter()
         t_raw += t1 - t0
         t_guard += t2 - t1
     report.raw_us_per_step = t_raw / steps * 1e6
     report.guarded_us_per_step = t_guard / steps * 1e6
+    if capsule_dir is not None:
+        guarded.end_capsules()
+        _write_capsules(guarded.take_capsules(), capsule_dir, report)
     return report
 
 

@@ -1,0 +1,31 @@
+"""`simguard scan ENV --capsules DIR` on ThinWall-v0 (real MuJoCo): every violation's capsule is
+written as a file that decodes and re-simulates bit for bit on a fresh env; a crossing's
+window shows the ball on both sides of the wall."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+
+from detectors.capsule import resimulate
+from scenes import THINWALL_ID
+from scenes.thinwall import WALL_X
+from service.cli import main
+from service.storage.capsule_file import decode_capsule
+
+
+def test_scan_writes_capsules_that_replay(tmp_path: Path) -> None:
+    out = tmp_path / "capsules"
+    assert main(["scan", THINWALL_ID, "--steps", "800", "--capsules", str(out)]) == 0
+    files = sorted(out.iterdir())
+    assert files, "800 random steps on ThinWall-v0 made no capsule"
+    crossed = 0
+    for f in files:
+        c = decode_capsule(f.read_bytes(), str(f))
+        assert c.env_id == THINWALL_ID and f.name == f"capsule-{c.frame:08d}.safetensors"
+        assert resimulate(gym.make(THINWALL_ID), c) is None, f
+        if any(v.detector == "tunnelling" for v in c.violations):
+            x = c.states[:, 1]  # QPOS[0] follows TIME
+            crossed += bool(min(x[c.at], x[c.at + 1]) < WALL_X < max(x[c.at], x[c.at + 1]))
+    assert crossed >= 1
