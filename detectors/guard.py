@@ -149,7 +149,7 @@ class DetectorSuite:
         self._contact_alarm = self.penetration.threshold
         self._glance = not self.extra
         # Weights over the whole of Snapshot.flat, zero outside the part each test reads, so
-        # that each test is one multiply and one dot product with no slicing.
+        # that each test is one index, one multiply and one dot product.
         size = facts.layout[-1]
         self._state_weight = np.zeros(size)
         if self._on[INSTABILITY]:
@@ -161,6 +161,10 @@ class DetectorSuite:
         self._kinematics_apart = checked and not exact
         if checked and exact:
             self._state_weight[kin.error] = 1.0 / kin.tol**2
+        # The weighted elements alone: an unmetered env's work is NaN, and 0 * NaN would fail
+        # the test on every step.
+        self._weighted = np.flatnonzero(self._state_weight)
+        self._weights = self._state_weight[self._weighted]
         # Nothing can tunnel (a robot alone on a plane): no poses, no move test.
         self._tunnels = self._on[TUNNELLING] and bool(self.tunnelling.movable.any())
         self.reads_poses = self._tunnels or bool(self.extra) or config.keep_all_contacts
@@ -178,7 +182,8 @@ class DetectorSuite:
         """
         ins, en, kin, on = self.instability, self.energy, self.kinematics, self._on
         now, before = cur.flat, prev.flat
-        if not (now * now).dot(self._state_weight) <= 1.0:
+        weighted = now[self._weighted]
+        if not (weighted * weighted).dot(self._weights) <= 1.0:
             return False
         deep = cur.max_depth > self.contact_floor
         if deep and on[PENETRATION]:

@@ -348,7 +348,12 @@ static int sg_quick_test(sg_reader* r, const double* now, double time) {
   const double* before = r->prev_flat;
   int flags = 0;
   double sum = 0.0;
-  for (int64_t i = 0; i < r->size; i++) sum += now[i] * now[i] * r->state_weight[i];
+  /* only weighted elements: an unmetered env's work is NaN, and 0 * NaN would fail the test
+     on every step */
+  for (int64_t i = 0; i < r->size; i++) {
+    double w = r->state_weight[i];
+    if (w != 0.0) sum += now[i] * now[i] * w;
+  }
   if (!(sum <= 1.0)) flags |= SG_STATE;
   int deep = r->max_depth > r->floor;
   if (deep && r->penetration) {
@@ -472,10 +477,20 @@ int64_t sg_reader_size(void) { return (int64_t)sizeof(sg_reader); }
 /* |x|^2 of a float buffer into *out (NaN if it holds one): 1; 0 when `obj` is no C-contiguous
    buffer of float64 or float32 (the caller marks the input unchecked and Python decides). A
    Python float (numpy's float64 is one) is its own square. */
+static int sg_is_int_format(const char* f) {
+  return f[1] == '\0' && (f[0] == 'b' || f[0] == 'B' || f[0] == 'h' || f[0] == 'H'
+                          || f[0] == 'i' || f[0] == 'I' || f[0] == 'l' || f[0] == 'L'
+                          || f[0] == 'q' || f[0] == 'Q' || f[0] == '?');
+}
+
 static int sg_square_norm(PyObject* obj, double* out) {
   if (PyFloat_Check(obj)) {
     double x = PyFloat_AS_DOUBLE(obj);
     *out = x * x;
+    return 1;
+  }
+  if (PyLong_Check(obj)) {  /* as instability.square_norm: not a float, nothing to test */
+    *out = 0.0;
     return 1;
   }
   if (!PyObject_CheckBuffer(obj)) return 0;
@@ -494,7 +509,7 @@ static int sg_square_norm(PyObject* obj, double* out) {
   } else if (f[0] == 'f' && f[1] == '\0' && view.itemsize == 4) {
     const float* x = (const float*)view.buf;
     for (Py_ssize_t i = 0; i < view.len / 4; i++) sum += (double)x[i] * (double)x[i];
-  } else {
+  } else if (!sg_is_int_format(f)) {  /* integers: 0, as instability.square_norm */
     ok = 0;
   }
   PyBuffer_Release(&view);
@@ -525,6 +540,15 @@ static void* sg_address(PyObject* obj) { return PyLong_AsVoidPtr(obj); }
    doubles: 1; 0 (nothing written) for anything else. */
 static int sg_copy_floats(PyObject* obj, double* to, int64_t n) {
   Py_buffer view;
+  if (PyLong_Check(obj) && n == 1) {  /* a Discrete action */
+    double x = PyLong_AsDouble(obj);
+    if (x == -1.0 && PyErr_Occurred()) {
+      PyErr_Clear();
+      return 0;
+    }
+    to[0] = x;
+    return 1;
+  }
   if (!PyObject_CheckBuffer(obj)) return 0;
   if (PyObject_GetBuffer(obj, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
     PyErr_Clear();
@@ -539,6 +563,10 @@ static int sg_copy_floats(PyObject* obj, double* to, int64_t n) {
       copied = 1;
     } else if (f[0] == 'f' && view.itemsize == 4) {
       const float* x = (const float*)view.buf;
+      for (int64_t i = 0; i < n; i++) to[i] = (double)x[i];
+      copied = 1;
+    } else if ((f[0] == 'q' || f[0] == 'l') && view.itemsize == 8) {  /* int64 */
+      const int64_t* x = (const int64_t*)view.buf;
       for (int64_t i = 0; i < n; i++) to[i] = (double)x[i];
       copied = 1;
     }
