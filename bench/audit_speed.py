@@ -36,8 +36,7 @@ def _bare_step_guard(run: Run) -> float:
     actions, built as the audit builds its env."""
     st = run.storage
     arrays = [st.read_block(j) for j in sorted(st.blocks)]
-    seeds = dict(st.conn.execute("SELECT episode, seed FROM episodes WHERE run_id=?",
-                                 (run.id,)).fetchall())
+    seeds = dict(st.db.rows("SELECT episode, seed FROM episodes WHERE run_id=?", (run.id,)))
     env = audit_env(run.config, chosen_profile(AuditOptions(), run.config),
                     run.config.guard_detectors or DETECTOR_ORDER)
     codec = ActionCodec.for_space(env.action_space, run.config.action_bins)

@@ -1,14 +1,11 @@
-"""A run's history as typed records: its progress, and the violations and restores its store
-recorded (read from SQLite, never written here)."""
+"""A run's history as typed records: its progress, and the violations its store recorded (read
+by service/storage/queries.py, never written here)."""
 
 from __future__ import annotations
 
-import json
-import sqlite3
 from dataclasses import dataclass
 
 from detectors import Violation
-from service.restore.report import RestoreReport
 
 
 @dataclass(frozen=True)
@@ -38,20 +35,3 @@ class StoredViolation:
     @property
     def frame(self) -> int:
         return self.violation.frame
-
-
-def read_violations(conn: sqlite3.Connection, run_id: str) -> list[StoredViolation]:
-    rows = conn.execute(
-        "SELECT id, frame, episode, detector, severity, message, evidence, action, restore_id "
-        "FROM violations WHERE run_id=? ORDER BY id", (run_id,))
-    return [StoredViolation(r[0], r[2], r[7], r[8], Violation(
-        detector=r[3], frame=r[1], severity=float("inf") if r[4] is None else r[4],
-        message=r[5], evidence=json.loads(r[6]))) for r in rows]
-
-
-def read_restores(conn: sqlite3.Connection, run_id: str) -> list[RestoreReport]:
-    rows = conn.execute(
-        "SELECT id, mode, reason, violation_id, target_frame, checkpoint_frame, paper_case, "
-        "frame_before, frame_after, frames_discarded, quarantined, weights_source, seconds, "
-        "reseed FROM restores WHERE run_id=? ORDER BY id", (run_id,))
-    return [RestoreReport(*r) for r in rows]

@@ -30,11 +30,11 @@ def resume(state: LearningState, storage: Storage, at_frame: int | None,
     needed = state.blocks_to_reopen(meta, row.start)
     missing = [j for j in needed if j not in storage.blocks]
     if missing:
-        raise CorruptFile(storage.root / "blocks", f"block B_{missing[0]} is missing")
+        raise CorruptFile(storage.name_of("blocks"), f"block B_{missing[0]} is missing")
     blocks = {j: storage.read_block(j) for j in needed}
     state.reopen(tensors, meta, row.start, row.added, blocks, pending)
     if state.digest() != row.digest:
-        raise CorruptFile(storage.path_of(row.file),
+        raise CorruptFile(storage.name_of(row.file),
                           "the restored learning state does not match its digest")
     newest = max(storage.checkpoints)
     if row.frame == newest:

@@ -25,7 +25,7 @@ from service.detection import records as guard_records
 from service.detection.process import DeferredDetector, LateFinding, lag_summary
 from service.envs import make_env, physics_state, resolve_guard, set_physics_state
 from service.errors import InvalidValue
-from service.history import Progress, StoredViolation, read_restores, read_violations
+from service.history import Progress, StoredViolation
 from service.learner import ActionCodec, Learner
 from service.learning_state import LearningState
 from service.records import RepairReport, Transition
@@ -42,6 +42,7 @@ from service.restore.plan import plan_restore
 from service.resume import resume
 from service.state import Counters, Generators
 from service.storage import Commit, Drop, Storage
+from service.storage.location import StoreLocation
 from service.storage.retention import enforce_retention
 from service.torch_threads import DEFAULT_TORCH_THREADS, set_torch_threads
 
@@ -116,12 +117,12 @@ class Run:
         return self.state.pending_reseed
 
     @classmethod
-    def create(cls, config: RunConfig, data_dir: str | Path,
+    def create(cls, config: RunConfig, data_dir: StoreLocation | str | Path,
                torch_threads: int = DEFAULT_TORCH_THREADS) -> Run:
         """A new run; `run.config` is `config` with its guard resolved (service/envs.py:
         resolve_guard), which is what the run stores and reopens with."""
         run_id = uuid.uuid4().hex[:12]
-        storage = Storage.create(Path(data_dir), run_id, config.env_id,
+        storage = Storage.create(data_dir, run_id, config.env_id,
                                  config.model_dump_json())
         try:
             config = resolve_guard(config)
@@ -135,11 +136,12 @@ class Run:
         return run
 
     @classmethod
-    def open(cls, data_dir: str | Path, run_id: str, at_frame: int | None = None,
+    def open(cls, data_dir: StoreLocation | str | Path, run_id: str,
+             at_frame: int | None = None,
              torch_threads: int = DEFAULT_TORCH_THREADS) -> Run:
         """Reopen at the newest durable checkpoint (or the newest at or before `at_frame`,
         dropping later ones); its digest is verified against the recorded one."""
-        storage, config_json, pending = Storage.open(Path(data_dir), run_id)
+        storage, config_json, pending = Storage.open(data_dir, run_id)
         run: Run | None = None
         try:
             run = cls(RunConfig.model_validate_json(config_json), storage, torch_threads)
@@ -372,7 +374,7 @@ class Run:
         if not arrays or self.guard is None:
             return
         records = guard_records.unpack(arrays, self.codec.low is None,
-                                       str(self.storage.root / "checkpoints"))
+                                       self.storage.name_of("checkpoints"))
         if not records:
             return
         checker = self.guard.checker()
@@ -581,7 +583,7 @@ class Run:
         return self.state.needs_reset
 
     def violations(self) -> list[StoredViolation]:
-        return read_violations(self.storage.conn, self.id)
+        return self.storage.violations()
 
     def restores(self) -> list[RestoreReport]:
-        return read_restores(self.storage.conn, self.id)
+        return self.storage.restores()

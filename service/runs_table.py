@@ -1,18 +1,15 @@
-"""The runs of a data directory as `simguard runs` lists them, read-only from the two SQLite
-files: the Run store's facts (simguard.db) and, for the daemon's runs, the state the daemon
-records (daemon.db), the same one its API shows. Listing runs reads SQLite only: it must not
-load torch or mujoco."""
+"""The runs of a store as `simguard runs` lists them, read-only: the Run store's facts and, for
+the daemon's runs, the state the daemon records, the same one its API shows. Listing runs reads
+rows only: it must not load torch or mujoco."""
 
 from __future__ import annotations
 
-import json
-import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from service.daemon.registry import DB_NAME as DAEMON_DB
-from service.storage.db import DB_NAME as STORE_DB
+from service.storage import daemon_rows, queries
+from service.storage.location import StoreLocation, as_location
 
 LIVE = ("running", "paused")  # states in which the daemon has a worker holding the run
 # (state, error, deleted, last reported status) of a run the daemon has
@@ -32,40 +29,28 @@ class RunRow:
     restores: int
 
 
-def _read_only(path: Path) -> sqlite3.Connection:
-    return sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-
-
-def _daemon_records(data_dir: Path) -> dict[str, DaemonRecord]:
-    path = data_dir / DAEMON_DB
-    if not path.exists():
+def _daemon_records(where: StoreLocation) -> dict[str, DaemonRecord]:
+    if not where.daemon_exists():
         return {}
-    conn = _read_only(path)
+    db = where.daemon_rows(read_only=True)
     try:
-        rows = conn.execute("SELECT id, state, error, deleted, status FROM daemon_runs")
-        return {r[0]: (r[1], r[2], bool(r[3]), json.loads(r[4] or "{}")) for r in rows}
+        return daemon_rows.listing(db)
     finally:
-        conn.close()
+        db.close()
 
 
-def list_runs(data_dir: Path) -> list[RunRow]:
+def list_runs(where: StoreLocation | str | Path) -> list[RunRow]:
     """One row per run, oldest first, without opening (or locking) any run. A run the daemon
     deleted (or marked deleted) is left out, as the API leaves it out."""
-    db = data_dir / STORE_DB
-    if not db.exists():
+    where = as_location(where)
+    if not where.store_exists():
         return []
-    daemon = _daemon_records(data_dir)
-    conn = _read_only(db)
+    daemon = _daemon_records(where)
+    db = where.store_rows(read_only=True)
     try:
-        rows = conn.execute(
-            "SELECT r.id, r.env_id, r.frame, r.status, "
-            "(SELECT COUNT(*) FROM checkpoints c WHERE c.run_id=r.id), "
-            "(SELECT MIN(frame) FROM checkpoints c WHERE c.run_id=r.id), "
-            "(SELECT COUNT(*) FROM violations v WHERE v.run_id=r.id), "
-            "(SELECT COUNT(*) FROM restores s WHERE s.run_id=r.id) "
-            "FROM runs r ORDER BY r.created").fetchall()
+        rows = queries.run_listing(db)
     finally:
-        conn.close()
+        db.close()
     out = []
     for run_id, env_id, durable_frame, store_status, *counts in rows:
         state, error, deleted, status = daemon.get(run_id, (store_status, None, False, {}))

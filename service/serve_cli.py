@@ -20,6 +20,8 @@ from service.errors import SimguardError
 
 FLAGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("--host", {}), ("--port", {"type": int}), ("--data-dir", {}),
+    ("--database", {"help": "postgresql://... : runs' rows and blobs in PostgreSQL (the "
+                            "cluster store; default: SQLite and files in --data-dir)"}),
     ("--max-concurrent-runs", {"type": int}), ("--memory-budget-bytes", {"type": int}),
     ("--default-run-env", {"help": "env of the run created in an empty data dir ('': none)"}),
     ("--default-run-frames", {"type": int}),

@@ -12,6 +12,7 @@ from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from service.logs import LogFormat
+from service.storage.location import StoreLocation
 
 
 def _cpu_count() -> int:
@@ -40,6 +41,9 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65535)
     data_dir: Path = Path("simguard-data")
+    # postgresql://...: the cluster store (rows and blobs in PostgreSQL, the `cluster` extra);
+    # None: the embedded store (SQLite and files in data_dir)
+    database: str | None = None
     max_concurrent_runs: int = Field(default_factory=_cpu_count, ge=1)
     # Replay memories and networks of the runs that train at once must fit into this.
     memory_budget_bytes: int = Field(default_factory=_half_of_memory, ge=1 << 20)
@@ -80,6 +84,17 @@ class Settings(BaseSettings):
     def _empty_scenes_is_none(cls, v: object) -> object:
         return None if v in ("", "none") else v
 
+    @field_validator("database", mode="before")
+    @classmethod
+    def _postgres_url(cls, v: object) -> object:
+        if v in ("", None):
+            return None
+        if not isinstance(v, str) or not v.startswith(("postgresql://", "postgres://")):
+            shown = v.split("@")[-1] if isinstance(v, str) else v
+            raise ValueError(f"must be a postgresql:// URL (or empty for the embedded store), "
+                             f"not {shown!r}")
+        return v
+
     @field_validator("default_run_env", mode="before")
     @classmethod
     def _empty_env_is_none(cls, v: object) -> object:
@@ -95,6 +110,11 @@ class Settings(BaseSettings):
         env = cls(**given)  # its fields_set: the flags' and the environment's
         by_env = {k: getattr(env, k) for k in env.model_fields_set - set(given)}
         return cls(**{**read_settings_file(config_file), **by_env, **given})
+
+    @property
+    def store(self) -> StoreLocation:
+        """Where the runs' rows and blobs live."""
+        return StoreLocation(Path(self.data_dir), self.database)
 
     @property
     def token(self) -> str | None:

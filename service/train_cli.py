@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import types
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from service.config_file import read_mapping
 from service.data_lock import DataLock, holds_data_dir
 from service.errors import InvalidValue
+from service.storage.location import StoreLocation
 
 if TYPE_CHECKING:
     from service.config import RunConfig
@@ -146,6 +148,18 @@ def existing_data_dir(args: argparse.Namespace) -> Path:
     return data_dir
 
 
+def existing_store(args: argparse.Namespace) -> StoreLocation:
+    """The store a command reads: the embedded one in `--data-dir`, or with `--database` the
+    cluster store (the data directory then holds only the command's lock)."""
+    return StoreLocation(existing_data_dir(args), args.database)
+
+
+def add_database_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--database", default=os.environ.get("SIMGUARD_DATABASE") or None,
+                   metavar="URL", help="postgresql://...: the cluster store (default "
+                   "$SIMGUARD_DATABASE, else the embedded store in --data-dir)")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     """The flags and the config file are checked before the data directory is touched: a bad
     value leaves nothing behind."""
@@ -162,9 +176,10 @@ def _train(args: argparse.Namespace, config: RunConfig | None) -> int:
     from service.run import Run
 
     if config is None:
-        run = Run.open(Path(args.data_dir), args.resume, torch_threads=args.threads)
+        run = Run.open(existing_store(args), args.resume, torch_threads=args.threads)
     else:
-        run = Run.create(config, Path(args.data_dir), torch_threads=args.threads)
+        store = StoreLocation(Path(args.data_dir), args.database)
+        run = Run.create(config, store, torch_threads=args.threads)
     print(f"run {run.id} ({run.config.env_id}) in {args.data_dir}", flush=True)
     chunk = max(1, min(args.frames // 50, run.config.block_size) or 1)
     t0 = time.perf_counter()
@@ -184,10 +199,10 @@ def _train(args: argparse.Namespace, config: RunConfig | None) -> int:
 def cmd_runs(args: argparse.Namespace) -> int:
     from service.runs_table import list_runs, table
 
-    data_dir = existing_data_dir(args)
-    rows = list_runs(data_dir)
+    store = existing_store(args)
+    rows = list_runs(store)
     if not rows:
-        print(f"no runs in {data_dir}", file=sys.stderr)
+        print(f"no runs in {store.describe()}", file=sys.stderr)
         return 0
     print(table(rows))
     return 0
@@ -197,7 +212,7 @@ def cmd_runs(args: argparse.Namespace) -> int:
 def cmd_restore(args: argparse.Namespace) -> int:
     from service.daemon.offline import restore_report
 
-    r = restore_report(existing_data_dir(args), args.run, args.frame, args.mode)
+    r = restore_report(existing_store(args), args.run, args.frame, args.mode)
     print(f"restored run {args.run} to frame {r['frame_after']} ({r['mode']}"
           + (f", checkpoint {r['checkpoint_frame']}" if r["checkpoint_frame"] is not None
              else f", case {r['case']}")
@@ -220,12 +235,14 @@ def add_subcommands(sub: Any, config_flags: bool = True) -> None:
                         "below override its values")
     p.add_argument("--resume", metavar="RUN", help="continue this run instead of a new one")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    add_database_flag(p)
     if config_flags:
         add_config_flags(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("runs", help="list the runs of a data directory")
     p.add_argument("--data-dir", required=True)
+    add_database_flag(p)
     p.set_defaults(func=cmd_runs)
 
     p = sub.add_parser("restore", help="restore a run to before a frame")
@@ -234,4 +251,5 @@ def add_subcommands(sub: Any, config_flags: bool = True) -> None:
     p.add_argument("--mode", choices=["exact", "paper"], default=None,
                    help="default: the run's restore_mode")
     p.add_argument("--data-dir", required=True)
+    add_database_flag(p)
     p.set_defaults(func=cmd_restore)

@@ -45,7 +45,7 @@ def create_app(settings: Settings, start_daemon: bool = True,
         try:
             daemon = Daemon(settings)
             app.state.daemon = daemon
-            app.state.store = StoreView(Path(settings.data_dir))
+            app.state.store = StoreView(settings.store)
             app.state.views = RunViews(daemon, app.state.store)
             daemon.start()
             try:

@@ -22,6 +22,7 @@ from service.audit.options import AuditOptions
 from service.errors import Conflict, InvalidFrame
 from service.records import Transition
 from service.run import Run
+from service.storage.location import StoreLocation
 from service.torch_threads import DEFAULT_TORCH_THREADS
 
 
@@ -80,7 +81,7 @@ def audit_and_act(run: Run, options: AuditOptions,
     return report
 
 
-def audit_stored_run(data_dir: Path, run_id: str, options: AuditOptions,
+def audit_stored_run(data_dir: StoreLocation | Path, run_id: str, options: AuditOptions,
                      progress: Callable[[int, int], None] | None = None,
                      torch_threads: int = DEFAULT_TORCH_THREADS) -> AuditReport:
     """Open the run (no other process may have it), audit, act, close."""

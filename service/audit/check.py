@@ -37,7 +37,7 @@ from service.envs import audit_env, physics_state, profile_in_use, set_physics_s
 from service.guard_profile import read_profile_file
 from service.learner import ActionCodec, env_action_map
 from service.replay import Arrays
-from service.storage import Storage
+from service.storage import Storage, queries
 
 # checkpoints whose physics is the history's at their frame (a paper-mode `restore`
 # checkpoint holds the live env's state, not the restored frame's)
@@ -184,12 +184,8 @@ class History:
 
 
 def read_history(storage: Storage) -> History:
-    q, run = storage.conn.execute, storage.run_id
-    seeds = {int(e): (int(f), int(s)) for e, f, s in
-             q("SELECT episode, first_frame, seed FROM episodes WHERE run_id=?", (run,))}
-    restores = {int(r[0]): (str(r[1]), int(r[2]), int(r[3])) for r in q(
-        "SELECT id, reason, frame_after, frames_discarded FROM restores WHERE run_id=?",
-        (run,))}
+    seeds = queries.episode_seeds(storage.db, storage.run_id)
+    restores = queries.restore_outcomes(storage.db, storage.run_id)
     made_up: dict[int, str] = {}
     for reason, frame_after, _ in restores.values():
         if reason == "violation":
@@ -197,8 +193,8 @@ def read_history(storage: Storage) -> History:
         elif reason == "late violation":
             made_up[frame_after] = "copied"
     seen: set[tuple[int, str]] = set()
-    for frame, detector, action, restore_id in q(
-            "SELECT frame, detector, action, restore_id FROM violations WHERE run_id=?", (run,)):
+    for frame, detector, action, restore_id in queries.violation_marks(storage.db,
+                                                                       storage.run_id):
         # a row of history a restore threw away names a frame collected again since
         if restore_id is not None and restores.get(restore_id, ("", 0, 0))[2] > 0:
             continue

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from service.data_lock import holds_data_dir
-from service.train_cli import existing_data_dir, name_list, path_or_json
+from service.train_cli import add_database_flag, existing_store, name_list, path_or_json
 
 if TYPE_CHECKING:
     from service.audit.check import AuditReport
@@ -70,7 +70,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     from service.audit.jobs import audit_report
     from service.audit.options import AuditOptions
 
-    data_dir = existing_data_dir(args)
+    store = existing_store(args)
     action = "rollback" if args.rollback else "repair" if args.repair else "none"
     options = AuditOptions(from_frame=args.from_frame, profile=args.profile,
                            detectors=args.detectors, action=action)
@@ -78,7 +78,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     if sys.stderr.isatty() and not args.json:
         def progress(done: int, total: int) -> None:
             print(f"\raudit: {done}/{total} frames", end="", file=sys.stderr, flush=True)
-    report = audit_report(data_dir, args.run, options, progress)
+    report = audit_report(store, args.run, options, progress)
     if progress is not None:
         print(file=sys.stderr)
     if args.json:
@@ -107,4 +107,5 @@ def add_command(sub: Any) -> None:
                           "dead ends, keep the weights")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--data-dir", required=True, type=Path)
+    add_database_flag(p)
     p.set_defaults(func=cmd_audit)

@@ -21,8 +21,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from service.audit.options import AuditOptions
-from service.daemon.registry import DB_NAME, Registry
+from service.daemon.registry import Registry
 from service.errors import NotFound, WrongState, describe
+from service.storage.location import StoreLocation, as_location
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -42,7 +43,7 @@ def _follow_rollback(registry: Registry, run_id: str, report: dict[str, Any]) ->
     registry.set_status(run_id, {**registry.get(run_id).status, "frame": frame})
 
 
-def audit_report(data_dir: Path, run_id: str, options: AuditOptions,
+def audit_report(data_dir: StoreLocation | Path, run_id: str, options: AuditOptions,
                  progress: Callable[[int, int], None] | None = None,
                  torch_threads: int = 1) -> AuditReport:
     """`simguard audit` (the caller holds the data directory's lock, so no daemon runs)."""
@@ -50,7 +51,7 @@ def audit_report(data_dir: Path, run_id: str, options: AuditOptions,
     from service.errors import RunNotFound
 
     report = audit_stored_run(data_dir, run_id, options, progress, torch_threads)
-    if (data_dir / DB_NAME).exists():
+    if as_location(data_dir).daemon_exists():
         registry = Registry(data_dir)
         try:
             registry.require(run_id)
@@ -62,8 +63,8 @@ def audit_report(data_dir: Path, run_id: str, options: AuditOptions,
     return report
 
 
-def job_main(data_dir: str, run_id: str, options_json: str, torch_threads: int,
-             conn: Connection) -> None:
+def job_main(data_dir: str, database: str | None, run_id: str, options_json: str,
+             torch_threads: int, conn: Connection) -> None:
     """The audit process: progress messages, then one `done` (the report) or `error`."""
     last = [0.0]
 
@@ -76,7 +77,7 @@ def job_main(data_dir: str, run_id: str, options_json: str, torch_threads: int,
     try:
         from service.audit.act import audit_stored_run
 
-        report = audit_stored_run(Path(data_dir), run_id,
+        report = audit_stored_run(StoreLocation(Path(data_dir), database), run_id,
                                   AuditOptions.model_validate_json(options_json), progress,
                                   torch_threads)
         conn.send({"type": "done", "report": report.to_dict()})
@@ -127,8 +128,8 @@ class AuditJobs:
         try:
             parent, child = d.ctx.Pipe(duplex=False)
             proc = d.ctx.Process(target=job_main, name=f"simguard-audit-{run_id}", args=(
-                str(d.data_dir), run_id, options.model_dump_json(), d.settings.torch_threads,
-                child))
+                str(d.data_dir), d.settings.database, run_id, options.model_dump_json(),
+                d.settings.torch_threads, child))
             proc.start()
             child.close()
         except BaseException:

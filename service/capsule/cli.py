@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from service.train_cli import existing_data_dir
+from service.train_cli import add_database_flag, existing_store
 
 
 def cmd_capsule(args: argparse.Namespace) -> int:
@@ -23,7 +23,7 @@ def cmd_capsule(args: argparse.Namespace) -> int:
         check_output(Path(args.render))  # before the replay: a bad flag is told at once
     from service.capsule.replay import load, replay
 
-    stored = load(existing_data_dir(args), args.run, args.violation_id)
+    stored = load(existing_store(args), args.run, args.violation_id)
     report = replay(stored)
     print(report.line())
     if args.render is not None:
@@ -39,6 +39,7 @@ def add_command(sub: Any) -> None:
     p.add_argument("run")
     p.add_argument("violation_id", type=int)
     p.add_argument("--data-dir", required=True, type=Path)
+    add_database_flag(p)
     p.add_argument("--render", metavar="OUT", help="also render it: OUT.gif or OUT.mp4 (an "
                    "animation) or a directory (one PNG a state); needs the render extra and "
                    "a GL backend")

@@ -10,8 +10,10 @@ from detectors.capsule import Capsule, Mismatch, resimulate
 from service.config import RunConfig
 from service.envs import replay_env
 from service.errors import RunNotFound
+from service.storage import queries
+from service.storage.blobs import BlobStore, FileBlobs, PostgresBlobs
 from service.storage.capsules import CapsuleRow, capsule_row, read_capsule
-from service.storage.db import DB_NAME, connect
+from service.storage.location import StoreLocation, as_location
 
 
 @dataclass(frozen=True)
@@ -20,7 +22,7 @@ class StoredCapsule:
     config: RunConfig
     row: CapsuleRow
     capsule: Capsule
-    path: Path
+    name: str  # the blob's, as messages name it
 
 
 @dataclass(frozen=True)
@@ -43,19 +45,21 @@ class ReplayReport:
         return f"{head}; re-simulated: first mismatch at {self.mismatch}"
 
 
-def load(data_dir: Path, run_id: str, violation_id: int) -> StoredCapsule:
-    """A run's stored capsule of one violation, its file verified (CorruptFile naming it)."""
-    conn = connect(data_dir / DB_NAME)
+def load(where: StoreLocation | str | Path, run_id: str, violation_id: int) -> StoredCapsule:
+    """A run's stored capsule of one violation, its blob verified (CorruptFile naming it)."""
+    where = as_location(where)
+    db = where.store_rows()
     try:
-        found = conn.execute("SELECT config FROM runs WHERE id=?", (run_id,)).fetchone()
+        found = queries.run_row(db, run_id)
         if found is None:
             raise RunNotFound(run_id)
-        row = capsule_row(conn, run_id, violation_id)
+        row = capsule_row(db, run_id, violation_id)
+        blobs: BlobStore = (PostgresBlobs(db, run_id, where.describe()) if where.clustered
+                            else FileBlobs(where.run_dir(run_id)))
+        return StoredCapsule(run_id, RunConfig.model_validate_json(found[1]), row,
+                             read_capsule(blobs, row), blobs.name(row.file.path))
     finally:
-        conn.close()
-    root = data_dir / "runs" / run_id
-    return StoredCapsule(run_id, RunConfig.model_validate_json(found[0]), row,
-                         read_capsule(root, row), root / row.file.path)
+        db.close()
 
 
 def replay(stored: StoredCapsule) -> ReplayReport:

@@ -33,7 +33,8 @@ class Daemon:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.data_dir = Path(settings.data_dir)
-        self.registry = Registry(self.data_dir)
+        self.store = settings.store
+        self.registry = Registry(self.store)
         self.workers: dict[str, Handle] = {}
         self.busy: set[str] = set()  # runs opened outside a worker (an offline restore)
         self.audits = AuditJobs(self)  # held in `busy` while they run
@@ -50,12 +51,12 @@ class Daemon:
         resume_on_start is off), then start supervising."""
         from service.storage.delete import sweep_deleted
 
-        for run_id in sweep_deleted(self.data_dir):
+        for run_id in sweep_deleted(self.store):
             log.info("removed the files of run %s, whose delete was interrupted", run_id,
                      extra={"run": run_id, "event": "delete"})
         for run_id in self.registry.tombstoned():
             try:
-                freed = delete_offline(self.data_dir, self.registry, run_id)
+                freed = delete_offline(self.store, self.registry, run_id)
             except Conflict as exc:  # open in another process: it stays hidden, next start
                 log.warning("marked deleted by an older version, kept: %s", exc,
                             extra={"run": run_id, "event": "delete"})
@@ -111,7 +112,7 @@ class Daemon:
         if len(self.registry.all()) >= self.settings.max_runs:
             raise TooMany("max_runs", self.settings.max_runs, "the daemon holds that many runs")
         fp = check_budget(config, self.settings.memory_budget_bytes)
-        run = Run.create(config, self.data_dir, torch_threads=self.settings.torch_threads)
+        run = Run.create(config, self.store, torch_threads=self.settings.torch_threads)
         run.close()
         self.registry.add(run.id, total_frames, fp.total)
         log.info("created (%s, %s frames)", config.env_id, total_frames or "unlimited",
@@ -167,7 +168,7 @@ class Daemon:
             if h is not None:
                 return self._send(h, {"op": "restore", "frame": frame, "mode": mode})
         with self._offline(run_id, "restore (it is about to start)"):
-            report = restore_offline(self.data_dir, self.registry, run_id, frame, mode,
+            report = restore_offline(self.store, self.registry, run_id, frame, mode,
                                      self.settings.torch_threads)
         log.info("restored to frame %d (%s, asked for %d, no worker): %d frames discarded",
                  report["frame_after"], report["mode"], report["target_frame"],
@@ -178,7 +179,7 @@ class Daemon:
     def delete(self, run_id: str) -> None:
         """Forget a run that is not active and remove its rows and files from the store."""
         with self._offline(run_id, "delete (stop it first)"):
-            freed = delete_offline(self.data_dir, self.registry, run_id)
+            freed = delete_offline(self.store, self.registry, run_id)
         log.info("deleted, %d bytes freed", freed, extra={"run": run_id, "event": "delete"})
 
     @contextlib.contextmanager
@@ -306,7 +307,7 @@ class Daemon:
         s = self.settings
         opts = WorkerOptions(str(self.data_dir), rec.id, rec.total_frames, s.torch_threads,
                              s.status_interval_s, os.getpid(), s.log_level, s.log_format,
-                             s.log_summary_interval_s)
+                             s.log_summary_interval_s, s.database)
         proc = self.ctx.Process(target=worker_main, args=(opts, child),
                                 name=f"simguard-run-{rec.id}")
         proc.start()

@@ -8,12 +8,13 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from service.daemon.registry import DB_NAME, Registry
+from service.daemon.registry import Registry
 from service.errors import NotFound
+from service.storage.location import StoreLocation, as_location
 from service.torch_threads import DEFAULT_TORCH_THREADS
 
 
-def restore_offline(data_dir: Path, registry: Registry, run_id: str, frame: int,
+def restore_offline(data_dir: StoreLocation | Path, registry: Registry, run_id: str, frame: int,
                     mode: str | None, torch_threads: int) -> dict[str, Any]:
     from service.run import Run
 
@@ -25,14 +26,15 @@ def restore_offline(data_dir: Path, registry: Registry, run_id: str, frame: int,
     return report
 
 
-def restore_report(data_dir: Path, run_id: str, frame: int, mode: str | None) -> dict[str, Any]:
+def restore_report(data_dir: StoreLocation | Path, run_id: str, frame: int,
+                   mode: str | None) -> dict[str, Any]:
     """`simguard restore` (the caller holds the data directory's lock, so no daemon runs): a
     run the daemon has is restored as the daemon would (its curve and frame follow), any
     other run in its store alone."""
     from service.errors import RunNotFound
     from service.run import Run
 
-    if (data_dir / DB_NAME).exists():
+    if as_location(data_dir).daemon_exists():
         registry = Registry(data_dir)
         try:
             registry.require(run_id)
@@ -46,7 +48,7 @@ def restore_report(data_dir: Path, run_id: str, frame: int, mode: str | None) ->
         return asdict(run.restore(frame, mode=mode))
 
 
-def delete_offline(data_dir: Path, registry: Registry, run_id: str) -> int:
+def delete_offline(data_dir: StoreLocation | Path, registry: Registry, run_id: str) -> int:
     """Remove the run's rows and files, then forget it; the bytes freed."""
     from service.storage.delete import delete_run
 

@@ -1,130 +1,95 @@
-"""The daemon's own records in the data directory (daemon.db, SQLite WAL): each run's state,
-error and frame budget, its last reported status, and the sampled training curve (loss, fps),
-which the Run store does not keep. Written by the daemon's supervisor, read by the API."""
+"""The daemon's own records (service/storage/daemon_rows.py), written by the daemon's
+supervisor and read by the API, through one connection behind a lock.
+
+Whoever holds a Registry owns the store's runs (the daemon, or `simguard restore` and `audit`
+when none runs). Beside the embedded store the data directory's lock says so
+(service/data_lock.py); on the cluster store, which daemons on other hosts may reach, the
+Registry's connection holds a PostgreSQL advisory lock for as long as it is open."""
 
 from __future__ import annotations
 
-import json
-import sqlite3
 import threading
-import time
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-from service.errors import RunNotFound
+from service.errors import Conflict, RunNotFound
+from service.storage import daemon_rows
+from service.storage.daemon_rows import SAMPLE_FIELDS, RunRecord
+from service.storage.location import DAEMON_DB_NAME, StoreLocation, as_location
 
-DB_NAME = "daemon.db"
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS daemon_runs (
-    id TEXT PRIMARY KEY, state TEXT NOT NULL, error TEXT, total_frames INTEGER,
-    memory_bytes INTEGER NOT NULL, created REAL NOT NULL, updated REAL NOT NULL,
-    status TEXT NOT NULL DEFAULT '{}', deleted INTEGER NOT NULL DEFAULT 0);
-CREATE TABLE IF NOT EXISTS samples (
-    run_id TEXT NOT NULL, frame INTEGER NOT NULL, episode INTEGER NOT NULL,
-    episode_return REAL, loss REAL, epsilon REAL NOT NULL, fps REAL NOT NULL, t REAL NOT NULL);
-CREATE INDEX IF NOT EXISTS samples_run ON samples (run_id, frame);
-"""
-SAMPLE_FIELDS = ("frame", "episode", "episode_return", "loss", "epsilon", "fps", "t")
+DB_NAME = DAEMON_DB_NAME
 ACTIVE = ("pending", "running", "paused")
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    id: str
-    state: str
-    error: str | None
-    total_frames: int | None
-    memory_bytes: int
-    created: float
-    updated: float
-    status: dict[str, Any]
+__all__ = ["ACTIVE", "DB_NAME", "SAMPLE_FIELDS", "Registry", "RunRecord"]
+T = TypeVar("T")
 
 
 class Registry:
     """Thread-safe: one connection behind a lock (the supervisor writes, API handlers read)."""
 
-    def __init__(self, data_dir: Path) -> None:
-        data_dir.mkdir(parents=True, exist_ok=True)
-        self._conn = sqlite3.connect(data_dir / DB_NAME, isolation_level=None,
-                                     check_same_thread=False, timeout=30.0)
-        self._conn.execute("PRAGMA journal_mode=WAL")
-        # No fsync per status write (the lock would be held through it and stall API reads);
-        # WAL keeps the file consistent, an OS crash may lose the last reports. What must
-        # survive (checkpoints) lives in the Run store, which syncs every commit.
-        self._conn.execute("PRAGMA synchronous=NORMAL")
-        self._conn.executescript(SCHEMA)
+    def __init__(self, where: StoreLocation | str | Path) -> None:
+        where = as_location(where)
+        self._db = where.daemon_rows()
+        if where.clustered:
+            from service.storage.postgres import PostgresDatabase
+
+            assert isinstance(self._db, PostgresDatabase)
+            if not self._db.try_lock("daemon"):
+                self._db.close()
+                raise Conflict(f"database {where.describe()} is in use by another simguard "
+                               f"daemon or command; stop it first, or use another database")
         self._lock = threading.Lock()
         self.version = 0  # bumped by every write: readers cache what they built from it
 
     def close(self) -> None:
         with self._lock:
-            self._conn.close()
+            self._db.close()
 
-    def _q(self, sql: str, args: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    def _read(self, query: Callable[..., T], *args: Any) -> T:
         with self._lock:
-            if not sql.startswith("SELECT"):
-                self.version += 1
-            return self._conn.execute(sql, args).fetchall()
+            return query(self._db, *args)
+
+    def _write(self, query: Callable[..., None], *args: Any) -> None:
+        with self._lock:
+            self.version += 1
+            query(self._db, *args)
 
     def add(self, run_id: str, total_frames: int | None, memory_bytes: int) -> None:
-        now = time.time()
-        self._q("INSERT INTO daemon_runs (id, state, total_frames, memory_bytes, created, "
-                "updated) VALUES (?, 'pending', ?, ?, ?, ?)",
-                (run_id, total_frames, memory_bytes, now, now))
+        self._write(daemon_rows.add, run_id, total_frames, memory_bytes)
 
     def get(self, run_id: str) -> RunRecord:
-        rows = self._q("SELECT id, state, error, total_frames, memory_bytes, created, updated, "
-                       "status FROM daemon_runs WHERE id=? AND deleted=0", (run_id,))
-        if not rows:
+        rec = self._read(daemon_rows.get, run_id)
+        if rec is None:
             raise RunNotFound(run_id)
-        return _record(rows[0])
+        return rec
 
     def require(self, run_id: str) -> None:
         """RunNotFound unless the run exists (cheaper than `get` for pollers)."""
-        if not self._q("SELECT 1 FROM daemon_runs WHERE id=? AND deleted=0", (run_id,)):
+        if not self._read(daemon_rows.exists, run_id):
             raise RunNotFound(run_id)
 
     def all(self) -> list[RunRecord]:
-        rows = self._q("SELECT id, state, error, total_frames, memory_bytes, created, updated, "
-                       "status FROM daemon_runs WHERE deleted=0 ORDER BY created, id")
-        return [_record(r) for r in rows]
+        return self._read(daemon_rows.all_records)
 
     def tombstoned(self) -> list[str]:
         """Runs an older version only marked deleted (it kept their rows and files)."""
-        return [r[0] for r in self._q("SELECT id FROM daemon_runs WHERE deleted=1 ORDER BY id")]
+        return self._read(daemon_rows.tombstoned)
 
     def set_state(self, run_id: str, state: str, error: str | None = None) -> None:
-        self._q("UPDATE daemon_runs SET state=?, error=?, updated=? WHERE id=?",
-                (state, error, time.time(), run_id))
+        self._write(daemon_rows.set_state, run_id, state, error)
 
     def set_status(self, run_id: str, status: dict[str, Any]) -> None:
-        self._q("UPDATE daemon_runs SET status=?, updated=? WHERE id=?",
-                (json.dumps(status), time.time(), run_id))
+        self._write(daemon_rows.set_status, run_id, status)
 
     def delete(self, run_id: str) -> None:
-        with self._lock:
-            self.version += 1
-            self._conn.execute("BEGIN")
-            self._conn.execute("DELETE FROM samples WHERE run_id=?", (run_id,))
-            self._conn.execute("DELETE FROM daemon_runs WHERE id=?", (run_id,))
-            self._conn.execute("COMMIT")
+        self._write(daemon_rows.delete, run_id)
 
     def add_samples(self, run_id: str, samples: list[dict[str, Any]]) -> None:
-        rows = [(run_id, *(s[k] for k in SAMPLE_FIELDS)) for s in samples]
-        with self._lock:
-            self.version += 1
-            self._conn.executemany("INSERT INTO samples VALUES (?,?,?,?,?,?,?,?)", rows)
+        self._write(daemon_rows.add_samples, run_id, samples)
 
     def truncate_samples(self, run_id: str, after_frame: int) -> None:
         """A restore moved the run back: the curve past its new frame is no longer history."""
-        self._q("DELETE FROM samples WHERE run_id=? AND frame>?", (run_id, after_frame))
+        self._write(daemon_rows.truncate_samples, run_id, after_frame)
 
     def samples(self, run_id: str, since: int, limit: int) -> list[dict[str, Any]]:
-        rows = self._q(f"SELECT {', '.join(SAMPLE_FIELDS)} FROM samples WHERE run_id=? AND "
-                       "frame>? ORDER BY frame LIMIT ?", (run_id, since, limit))
-        return [dict(zip(SAMPLE_FIELDS, r, strict=True)) for r in rows]
-
-
-def _record(r: tuple[Any, ...]) -> RunRecord:
-    return RunRecord(r[0], r[1], r[2], r[3], r[4], r[5], r[6], json.loads(r[7]))
+        return self._read(daemon_rows.samples, run_id, since, limit)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 from service.daemon.summary import ViolationSummary
 from service.errors import Conflict, describe
 from service.logs import LogFormat, configure_logging
+from service.storage.location import StoreLocation
 
 if TYPE_CHECKING:
     from service.history import Progress
@@ -41,6 +42,7 @@ class WorkerOptions:
     log_level: str = "info"
     log_format: LogFormat = "text"
     log_summary_interval_s: float = 10.0
+    database: str | None = None  # the cluster store's URL (None: embedded in data_dir)
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -72,7 +74,8 @@ class Worker:
         deadline = time.monotonic() + OPEN_RETRY_S
         while True:
             try:
-                self.run = Run.open(Path(self.opts.data_dir), self.opts.run_id,
+                self.run = Run.open(StoreLocation(Path(self.opts.data_dir), self.opts.database),
+                                    self.opts.run_id,
                                     torch_threads=self.opts.torch_threads)
                 break
             except Conflict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from service.storage import capsules, files
+from service.storage import capsules
 
 if TYPE_CHECKING:
     from service.storage.store import Storage
@@ -27,21 +27,20 @@ def enforce_retention(st: Storage, budget: int, capsule_max: int) -> None:
     blocks = [b for b in st.blocks.values() if b.seq_hi <= needed_lo]
     gone = {b.idx for b in blocks}
     weights = [w for w in st.weights.values() if w.idx in gone]
-    q, run = st.conn.execute, st.run_id
-    q("BEGIN IMMEDIATE")
-    try:
-        q("DELETE FROM checkpoints WHERE run_id=? AND frame<=?", (run, doomed[-1]))
-        q("DELETE FROM blocks WHERE run_id=? AND seq_hi<=?", (run, needed_lo))
+    paths = [st.checkpoints[f].file.path for f in doomed]
+    paths += [b.file.path for b in blocks] + [w.file.path for w in weights]
+    run = st.run_id
+    with st.forgetting(paths) as db:
+        db.run("DELETE FROM checkpoints WHERE run_id=? AND frame<=?", (run, doomed[-1]))
+        db.run("DELETE FROM blocks WHERE run_id=? AND seq_hi<=?", (run, needed_lo))
         for w in weights:
-            q("DELETE FROM weights WHERE run_id=? AND idx=?", (run, w.idx))
+            db.run("DELETE FROM weights WHERE run_id=? AND idx=?", (run, w.idx))
         kept = [b.frame_lo for b in st.blocks.values() if b.idx not in gone]
         if kept:  # an episode whose beginning is gone can no longer be re-simulated
-            q("DELETE FROM episodes WHERE run_id=? AND first_frame<?", (run, min(kept)))
-        q("COMMIT")
-    except BaseException:
-        q("ROLLBACK")
-        raise
-    paths = [st.root / st.checkpoints.pop(f).file.path for f in doomed]
-    paths += [st.root / st.blocks.pop(b.idx).file.path for b in blocks]
-    paths += [st.root / st.weights.pop(w.idx).file.path for w in weights]
-    files.unlink_quietly(paths)
+            db.run("DELETE FROM episodes WHERE run_id=? AND first_frame<?", (run, min(kept)))
+    for f in doomed:
+        del st.checkpoints[f]
+    for b in blocks:
+        del st.blocks[b.idx]
+    for w in weights:
+        del st.weights[w.idx]

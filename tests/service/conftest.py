@@ -1,4 +1,5 @@
-"""Shared fixtures: small real runs (CartPole, real torch, real SQLite) on a temporary dir."""
+"""Shared fixtures: small real runs (CartPole, real torch, real SQLite) on a temporary dir, and
+the stores of the storage contract (`store`: the embedded one and, with a server, PostgreSQL)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ from typing import Any
 import pytest
 import torch
 from service_support import small_config
+from store_support import STORE_KINDS, forget_store, new_store
 
 from service import Run
+from service.storage.location import StoreLocation
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -31,3 +34,26 @@ def make_run(tmp_path: Path) -> Iterator[Callable[..., Run]]:
     yield make
     for run in runs:
         run.close()  # idempotent: a test may have closed it already
+
+
+@pytest.fixture(params=STORE_KINDS)
+def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[StoreLocation]:
+    """Each store of the contract, empty (PostgreSQL: a fresh database)."""
+    where = new_store(request.param, tmp_path / "data")
+    yield where
+    forget_store(where)
+
+
+@pytest.fixture
+def make_stored_run(store: StoreLocation) -> Iterator[Callable[..., Run]]:
+    """`make_run` on each store of the contract."""
+    runs: list[Run] = []
+
+    def make(**overrides: Any) -> Run:
+        run = Run.create(small_config(**overrides), store)
+        runs.append(run)
+        return run
+
+    yield make
+    for run in runs:
+        run.close()

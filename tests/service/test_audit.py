@@ -90,8 +90,8 @@ def _ground_truth_crossings(run: Run) -> set[int]:
     scenes.register_envs()
     env = gym.make(run.config.env_id, **run.config.env_kwargs)
     codec = ActionCodec.for_space(env.action_space, run.config.action_bins)
-    seeds = dict(run.storage.conn.execute(
-        "SELECT episode, seed FROM episodes WHERE run_id=?", (run.id,)).fetchall())
+    seeds = dict(run.storage.db.rows(
+        "SELECT episode, seed FROM episodes WHERE run_id=?", (run.id,)))
     st = run.storage
     arrays = [st.read_block(j) for j in sorted(st.blocks)]
     frames = np.concatenate([a["frame"] for a in arrays])
@@ -136,8 +136,8 @@ def test_unguarded_thinwall_every_crossing_found_and_rollback(tmp_path: Path) ->
         assert max(run.replay_frames(), default=-1) < first  # nothing learned from it stays
         recorded = [v for v in run.violations() if v.action == "audit rollback"]
         assert {v.frame for v in recorded} == {v.frame for v in report.new_violations}
-        quarantined = run.storage.conn.execute(
-            "SELECT frame FROM quarantine WHERE run_id=?", (run.id,)).fetchall()
+        quarantined = run.storage.db.rows(
+            "SELECT frame FROM quarantine WHERE run_id=?", (run.id,))
         assert first in {q[0] for q in quarantined}
     finally:
         run.close()
@@ -218,7 +218,7 @@ def test_altered_observation_is_a_divergence_at_its_frame(tmp_path: Path) -> Non
 def test_a_run_without_stored_seeds_says_it_cannot(tmp_path: Path) -> None:
     run = _unguarded_thinwall(tmp_path, frames=1_000)
     try:
-        run.storage.conn.execute("DELETE FROM episodes WHERE run_id=?", (run.id,))
+        run.storage.db.run("DELETE FROM episodes WHERE run_id=?", (run.id,))
         report = audit(run.storage, run.config, AuditOptions())
         assert report.cannot is not None and "no episode reset seeds" in report.cannot
         assert report.divergence is None
@@ -266,7 +266,7 @@ def test_retention_keeps_the_seeds_the_stored_history_needs(tmp_path: Path) -> N
         st = run.storage
         assert min(st.checkpoints) > 0, "the budget should have dropped old checkpoints"
         oldest = min(b.frame_lo for b in st.blocks.values())
-        firsts = [f for (f,) in st.conn.execute(
+        firsts = [f for (f,) in st.db.rows(
             "SELECT first_frame FROM episodes WHERE run_id=?", (run.id,))]
         assert firsts and min(firsts) >= oldest
         report = audit(st, run.config, AuditOptions())

@@ -89,7 +89,7 @@ def test_a_run_written_before_versions_reopens_restores_and_trains(tmp_path: Pat
     try:
         assert run.digest() == digest and run.frame == 330
         blocks = run.storage.blocks
-        assert header(run.storage._read(blocks[3].file))["__metadata__"]["format"] == "2"
+        assert header(run.storage.read_blob(blocks[3].file))["__metadata__"]["format"] == "2"
         run.restore(150, mode="paper")
         run.step(100)
     finally:

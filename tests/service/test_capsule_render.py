@@ -15,7 +15,7 @@ import pytest
 
 from scenes import THINWALL_ID
 from service import Run
-from service.storage.db import DB_NAME, connect
+from service.storage.location import StoreLocation
 
 Image = pytest.importorskip("PIL.Image", reason="rendering is the render extra (pillow)")
 FAST = dict(on_violation="alert", learning_starts=10**6)
@@ -40,9 +40,9 @@ def _crossing(make_run: Callable[..., Run], tmp_path: Path) -> tuple[str, Path, 
     run.step(600)
     run.close()
     data = tmp_path / "data"
-    vid, at, steps = connect(data / DB_NAME).execute(
+    vid, at, steps = StoreLocation(data).store_rows().rows(
         "SELECT c.violation_id, c.at, c.steps FROM capsules c JOIN violations v ON "
-        "v.id = c.violation_id WHERE v.detector='tunnelling' ORDER BY c.violation_id").fetchone()
+        "v.id = c.violation_id WHERE v.detector='tunnelling' ORDER BY c.violation_id")[0]
     return run.id, data, vid, at, steps
 
 

@@ -4,7 +4,6 @@ within their share of the retention budget."""
 
 from __future__ import annotations
 
-import sqlite3
 from collections.abc import Callable
 from pathlib import Path
 
@@ -16,22 +15,23 @@ from service import Run
 from service.capsule.replay import load, replay
 from service.cli import main
 from service.errors import CapsuleNotFound, CorruptFile
-from service.history import read_violations
 from service.storage.capsules import BUDGET_SHARE, CAPSULE_DIR, capsule_bytes
-from service.storage.db import DB_NAME, connect
+from service.storage.location import StoreLocation
+from service.storage.queries import read_violations
+from service.storage.sql import Database
 
 FAST = dict(on_violation="alert", learning_starts=10**6)  # act only: no training cost
 TIGHT = {"energy_tol_j": 1e-6}  # Hopper: an energy violation nearly every step
 
 
-def _db(run: Run) -> sqlite3.Connection:
+def _db(run: Run) -> Database:
     """The run's SQLite file read afresh (a closed run's connection is gone)."""
-    return connect(run.storage.data_dir / DB_NAME)
+    return StoreLocation(run.storage.data_dir).store_rows()
 
 
 def _capsuled(run: Run) -> list[tuple[int, str, str]]:
     """(violation id, detector, file path) of each stored capsule row, oldest first."""
-    return [(int(i), d, p) for i, d, p in _db(run).execute(
+    return [(int(i), d, p) for i, d, p in _db(run).rows(
         "SELECT c.violation_id, v.detector, c.path FROM capsules c JOIN violations v ON "
         "v.id = c.violation_id WHERE c.run_id=? ORDER BY c.violation_id", (run.id,))]
 
@@ -85,7 +85,7 @@ def test_capsules_count_against_the_retention_budget(make_run: Callable[..., Run
     run = make_run(env_id="Hopper-v5", guard_profile=TIGHT, capsule_max=1000,
                    retention_bytes=budget, **FAST)
     run.step(250)
-    held = capsule_bytes(run.storage.conn, run.id)
+    held = capsule_bytes(run.storage.db, run.id)
     assert 0 < held <= budget * BUDGET_SHARE
     assert run.storage.total_bytes() >= held
     newest = max(v.id for v in run.violations() if v.frame < run.frame - 10)
@@ -121,8 +121,8 @@ def test_ten_thousand_violations_stay_within_budget_and_keep_the_newest(
     run.step(10_101 - 99)
     run.commit_checkpoint("test")
     db = _db(run)
-    assert db.execute("SELECT COUNT(*) FROM violations WHERE run_id=?",
-                      (run.id,)).fetchone()[0] >= 10_000
+    assert db.rows("SELECT COUNT(*) FROM violations WHERE run_id=?",
+                   (run.id,))[0][0] >= 10_000
     assert capsule_bytes(db, run.id) <= budget * BUDGET_SHARE
     assert run.storage.total_bytes() <= budget
     rows = _capsuled(run)

@@ -54,9 +54,9 @@ def test_nan_transition_is_kept_out_and_recorded(make_run: Callable[..., Run],
     assert np.isfinite(held["obs"]).all() and np.isfinite(held["next_obs"]).all()
     run.close()
     again = Run.open(run.storage.data_dir, run.id)
-    n = again.storage.conn.execute("SELECT COUNT(*) FROM quarantine").fetchone()[0]
+    n = again.storage.db.rows("SELECT COUNT(*) FROM quarantine")[0][0]
     assert n == len(found)
-    returns = again.storage.conn.execute("SELECT episode_return FROM metrics").fetchall()
+    returns = again.storage.db.rows("SELECT episode_return FROM metrics")
     assert returns and all(r[0] is not None for r in returns)
     again.step(50)
     again.close()

@@ -4,7 +4,10 @@ newest checkpoint at or before the target, or the live state when the target is 
 
 The machine runs for every learner: the DQN family (drawn per example), Noisy Dueling DQN,
 Double DQN with prioritized replay (the digest covers the priorities, so they come back bit for
-bit), and SAC and TD3 on Pendulum-v1 (Box actions stored as floats), TD3 with priorities."""
+bit), and SAC and TD3 on Pendulum-v1 (Box actions stored as floats), TD3 with priorities.
+
+Part of the storage contract: the machine of the DQN family runs on each store (embedded, and
+PostgreSQL when a server is given: tests/service/store_support.py)."""
 
 from __future__ import annotations
 
@@ -13,10 +16,18 @@ import tempfile
 from pathlib import Path
 from typing import Any, ClassVar
 
+import pytest
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from hypothesis.stateful import (
+    RuleBasedStateMachine,
+    initialize,
+    invariant,
+    rule,
+    run_state_machine_as_test,
+)
 from service_support import small_config
+from store_support import STORE_KINDS, forget_store, new_store, server_url
 
 from detectors import Violation
 from service import Run
@@ -26,16 +37,18 @@ BLOCK = 100
 
 class ExactRestore(RuleBasedStateMachine):
     learner: ClassVar[dict[str, Any]] = {}  # overrides the drawn algo when set
+    store_kind: ClassVar[str] = "embedded"
 
     @initialize(seed=st.integers(0, 3), algo=st.sampled_from(["dqn", "double_dqn",
                                                                "dueling_dqn"]))
     def create(self, seed: int, algo: str) -> None:
         self.dir = Path(tempfile.mkdtemp(prefix="simguard-exact-"))
+        self.where = new_store(self.store_kind, self.dir)
         # capacity 300: restores reach back past what the ring still holds
         # glitch_terminal=False: a late violation's restore then leaves exactly the checkpoint
         learner = {"algo": algo, **self.learner}
         self.run = Run.create(small_config(seed=seed, replay_capacity=300, block_size=BLOCK,
-                                           glitch_terminal=False, **learner), self.dir)
+                                           glitch_terminal=False, **learner), self.where)
         self.seen: dict[int, tuple[str, list[int]]] = {0: self._now()}
 
     def _now(self) -> tuple[str, list[int]]:
@@ -97,7 +110,7 @@ class ExactRestore(RuleBasedStateMachine):
         before = self._now()
         frame = self.run.frame
         self.run.close()
-        self.run = Run.open(self.dir, self.run.id)
+        self.run = Run.open(self.where, self.run.id)
         assert self.run.frame == frame and self._now() == before
         self.seen[frame] = before
 
@@ -112,12 +125,19 @@ class ExactRestore(RuleBasedStateMachine):
         if hasattr(self, "run"):
             self.run.close()
             shutil.rmtree(self.dir, ignore_errors=True)
+            forget_store(self.where)
 
 
-ExactRestore.TestCase.settings = settings(
-    max_examples=12, stateful_step_count=8, deadline=None,
-    suppress_health_check=[HealthCheck.too_slow])
-test_exact_restore = ExactRestore.TestCase
+
+@pytest.mark.parametrize("store_kind", STORE_KINDS)
+def test_exact_restore(store_kind: str) -> None:
+    if store_kind == "postgres":
+        server_url()  # skips, saying why, without a server
+    machine = type(f"ExactRestore_{store_kind}", (ExactRestore,), {"store_kind": store_kind})
+    run_state_machine_as_test(machine, settings=settings(
+        max_examples=12, stateful_step_count=8, deadline=None,
+        suppress_health_check=[HealthCheck.too_slow]))
+
 
 # Box actions: Pendulum-v1 (no MuJoCo, so no guard: the restores are what is tested here)
 PENDULUM = {"env_id": "Pendulum-v1", "learning_starts": 50}

@@ -5,7 +5,10 @@ B_3 = frames [200, 300) is the newest (partly) evicted block.
 Every case runs for every kind of learner: W_j is the learner's policy_tensors (the DQN
 family's online network; every network of SAC and TD3, targets included). With prioritized
 replay the paper mode keeps the priorities of the transitions it keeps, and the transitions it
-puts back from a block enter with the largest priority so far, as new ones do."""
+puts back from a block enter with the largest priority so far, as new ones do.
+
+Part of the storage contract: every case runs on each store (`make_stored_run`: embedded, and
+PostgreSQL when a server is given)."""
 
 from __future__ import annotations
 
@@ -37,10 +40,10 @@ def equal_weights(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> boo
     return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
-def trained_run(make_run: Callable[..., Run], learner: dict[str, Any]
+def trained_run(make_stored_run: Callable[..., Run], learner: dict[str, Any]
                 ) -> tuple[Run, dict[int, dict[str, torch.Tensor]]]:
     """Train to NOW, keeping the policy weights seen as each block began to be evicted."""
-    run = make_run(replay_capacity=400, block_size=100, learning_starts=20, train_every=1,
+    run = make_stored_run(replay_capacity=400, block_size=100, learning_starts=20, train_every=1,
                    **learner)
     snapshots = {0: run.learner.policy_tensors()}
     for frame in (400, 500, 600):  # the next add evicts the first frame of B_1, B_2, B_3
@@ -51,9 +54,9 @@ def trained_run(make_run: Callable[..., Run], learner: dict[str, Any]
     return run, snapshots
 
 
-def test_case_1_drops_newest_transitions_keeps_weights(make_run: Callable[..., Run],
+def test_case_1_drops_newest_transitions_keeps_weights(make_stored_run: Callable[..., Run],
                                                        learner: dict[str, Any]) -> None:
-    run, _ = trained_run(make_run, learner)
+    run, _ = trained_run(make_stored_run, learner)
     everything = run.learner.tensors()  # networks, targets, optimizer moments
     prio = run.replay.priorities.leaves() if run.replay.priorities is not None else None
     report = run.restore(500, mode="paper")  # N = 150, R = 250 >= block_size
@@ -68,9 +71,9 @@ def test_case_1_drops_newest_transitions_keeps_weights(make_run: Callable[..., R
         assert not after[np.arange(500, 650) % 400].any()
 
 
-def test_case_2_puts_block_t_back_and_loads_w_t(make_run: Callable[..., Run],
+def test_case_2_puts_block_t_back_and_loads_w_t(make_stored_run: Callable[..., Run],
                                                 learner: dict[str, Any]) -> None:
-    run, snaps = trained_run(make_run, learner)
+    run, snaps = trained_run(make_stored_run, learner)
     prio = run.replay.priorities
     report = run.restore(300, mode="paper")  # N = 350, R = 50: 0 < R < block_size
     assert (report.case, report.weights_source) == (2, "W_3")
@@ -85,9 +88,9 @@ def test_case_2_puts_block_t_back_and_loads_w_t(make_run: Callable[..., Run],
         assert leaves[250:300].min() < leaves[200]  # kept: priorities updates gave them
 
 
-def test_case_3_refills_two_older_blocks_and_loads_w_t_q_1(make_run: Callable[..., Run],
+def test_case_3_refills_two_older_blocks_and_loads_w_t_q_1(make_stored_run: Callable[..., Run],
                                                            learner: dict[str, Any]) -> None:
-    run, snaps = trained_run(make_run, learner)
+    run, snaps = trained_run(make_stored_run, learner)
     report = run.restore(120, mode="paper")  # N = 530, R = -130, q = 1: B_1, B_2, W_1
     assert (report.case, report.weights_source) == (3, "W_1")
     assert run.replay_frames() == list(range(0, 120))
@@ -97,8 +100,8 @@ def test_case_3_refills_two_older_blocks_and_loads_w_t_q_1(make_run: Callable[..
 
 
 def test_case_3_reaching_the_first_block_uses_initial_weights(
-        make_run: Callable[..., Run], learner: dict[str, Any]) -> None:
-    run, snaps = trained_run(make_run, learner)
+        make_stored_run: Callable[..., Run], learner: dict[str, Any]) -> None:
+    run, snaps = trained_run(make_stored_run, learner)
     report = run.restore(40, mode="paper")  # R = -210, q = 2: B_0 does not exist, W_0
     assert (report.case, report.weights_source) == (3, "W_0")
     assert run.replay_frames() == list(range(0, 40))
@@ -108,13 +111,13 @@ def test_case_3_reaching_the_first_block_uses_initial_weights(
 @pytest.mark.parametrize("name", ["double_dqn", "td3_per"])  # the cases above cover the rest
 @pytest.mark.parametrize("target", [500, 300, 120])
 def test_training_continues_and_reopens_after_a_paper_restore(
-        make_run: Callable[..., Run], name: str, target: int) -> None:
-    run, _ = trained_run(make_run, LEARNERS[name])
+        make_stored_run: Callable[..., Run], name: str, target: int) -> None:
+    run, _ = trained_run(make_stored_run, LEARNERS[name])
     run.restore(target, mode="paper")
     digest = run.digest()
     assert run.checkpoints()[-1].digest == digest
     run.close()
-    run = Run.open(run.storage.data_dir, run.id)
+    run = Run.open(run.storage.where, run.id)
     assert run.digest() == digest
     run.step(350)
     assert run.frame == target + 350

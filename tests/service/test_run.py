@@ -75,7 +75,7 @@ def test_episode_metrics_and_restore_records_are_stored(make_run: Callable[..., 
     assert run.frame == 200
     rows = run.restores()
     assert len(rows) == 1 and rows[0].target_frame == 250 and rows[0].reason == "manual"
-    n = run.storage.conn.execute("SELECT COUNT(*), MAX(frame) FROM metrics").fetchone()
+    n = run.storage.db.rows("SELECT COUNT(*), MAX(frame) FROM metrics")[0]
     assert n[0] > 5 and n[1] <= 200  # episode returns after the restored frame are gone
 
 

@@ -54,7 +54,7 @@ def test_quarantine_keeps_violating_episode_tail_out(make_run: Callable[..., Run
         by_episode[v.episode] = min(v.frame, by_episode.get(v.episode, v.frame))
     for frame, episode in zip(held["frame"], held["episode"], strict=True):
         assert frame < by_episode.get(int(episode), frame + 1)
-    stored = run.storage.conn.execute("SELECT COUNT(*) FROM quarantine").fetchone()[0]
+    stored = run.storage.db.rows("SELECT COUNT(*) FROM quarantine")[0][0]
     assert stored >= len({v.frame for v in found})
 
 
@@ -104,8 +104,8 @@ def test_manual_restore_keeps_discarded_flagged_transitions_apart(
     assert flagged
     report = run.restore(150)  # back to checkpoint 100: frames 100..299 are discarded
     assert report.quarantined == len(flagged)
-    rows = run.storage.conn.execute(
-        "SELECT frame, reason, restore_id FROM quarantine ORDER BY frame").fetchall()
+    rows = run.storage.db.rows(
+        "SELECT frame, reason, restore_id FROM quarantine ORDER BY frame")
     assert [r[0] for r in rows] == flagged
     assert all(r[1] == "discarded by restore" and r[2] == report.id for r in rows)
     assert all(v.restore_id == report.id for v in run.violations() if v.frame >= 100)
