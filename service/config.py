@@ -24,6 +24,7 @@ Loss = Literal["huber", "mse"]
 OnViolation = Literal["rollback", "quarantine", "alert"]
 RestoreMode = Literal["exact", "paper"]
 Detection = Literal["inline", "deferred"]
+LateRollback = Literal["exact", "weights"]
 
 
 class RunConfig(BaseModel):
@@ -98,6 +99,12 @@ class RunConfig(BaseModel):
     # (service/detection/process.py, README "Late detection").
     detection: Detection = "inline"
     detection_lag: int = Field(default=500, ge=1, le=100_000)
+    # What a rollback does with a late finding (deferred detection): "exact" restores the whole
+    # learning state to the newest checkpoint at or before the glitch (the experience since is
+    # gone too); "weights" puts back only what the learner learned (networks, target,
+    # optimizer, update count) from that checkpoint and keeps the experience since, the
+    # glitched transitions rewritten as dead ends (copies quarantined), as an audit's repair.
+    late_rollback: LateRollback = "exact"
     retention_bytes: int = Field(default=1 << 30, ge=1 << 16)
     # Violation capsules (the physics of the 30 steps before a violating step and 10 after,
     # service/storage/capsules.py): the newest this many are kept, within a quarter of

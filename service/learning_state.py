@@ -119,6 +119,14 @@ class LearningState:
         self._episode.needs_reset = True
         return self._episode.episode_return, self._episode.length
 
+    def rewind_learner(self, tensors: dict[str, torch.Tensor],
+                       meta: Mapping[str, object]) -> None:
+        """What the learner learned (networks, target, optimizer, update count) as a
+        checkpoint holds it; the replay memory, counters, episode and generators stay."""
+        self.learner.load_tensors(
+            {k: v for k, v in tensors.items() if k.startswith(checkpoint.LEARNER_PREFIXES)},
+            int(meta["updates"]))  # type: ignore[call-overload]
+
     def repair_dead_ends(self, seqs: list[int]) -> None:
         """Glitched transitions still in the replay memory become dead ends (the weights,
         counters and generators are kept)."""

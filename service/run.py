@@ -318,10 +318,35 @@ class Run:
     # --- late violations (deferred detection) ---------------------------------------------
 
     def _act_on_late(self, findings: list[LateFinding]) -> None:
+        if self.config.on_violation == "rollback" and self.config.late_rollback == "weights":
+            if findings:
+                self._late_rewind({f.frame: f.violations for f in findings})
+            return
         for found in sorted(findings, key=lambda f: f.frame):
             if self.detector is not None and found.epoch != self.detector.epoch:
                 continue  # an earlier finding's restore threw this history away
             self._late_violation(found.frame, found.violations)
+
+    def _late_rewind(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
+        """late_rollback="weights": the learner goes back to the newest checkpoint at or
+        before the first glitch (what it learned from the glitches and since is gone), the
+        experience since stays with the glitched transitions as dead ends (Run.repair). The
+        frames do not move, so the detector's history stays valid."""
+        first = min(glitches)
+        self.session_violations += sum(len(v) for v in glitches.values())
+        self.session_by_detector.update(v.detector for vs in glitches.values() for v in vs)
+        if self.guard is not None:
+            for violations in glitches.values():
+                self.guard.late_capsule(violations)
+            keep_finished(self.storage, self.guard, self.config.capsule_max)
+        before = [f for f in self.storage.checkpoints if f <= first]
+        if before:  # a corrupt checkpoint stops it here, before anything changed
+            tensors, meta = self.storage.read_checkpoint(max(before))
+            self.state.rewind_learner(tensors, meta)
+        report = self.repair(glitches, action="late rollback (weights)")
+        for frame in report.not_held:  # evicted already: recorded, nothing to rewrite
+            self.record_violations(frame, self.state.episode_id, glitches[frame],
+                                   "late rollback (weights)")
 
     def _late_violation(self, frame: int, violations: tuple[Violation, ...]) -> None:
         """A violation of frame `frame` found after the learner may have trained on it:
@@ -522,7 +547,8 @@ class Run:
         checkpoint or restore."""
         self._violations += [(frame, episode, v.to_dict(), action) for v in violations]
 
-    def repair(self, glitches: dict[int, tuple[Violation, ...]]) -> RepairReport:
+    def repair(self, glitches: dict[int, tuple[Violation, ...]],
+               action: str = "audit repair") -> RepairReport:
         """Rewrite the glitched transitions the replay memory still holds (by frame) as dead
         ends, keep the weights, and commit a `repair` checkpoint. The blocks holding them are
         rewritten too (a later restore or reopen reads them); the checkpoints whose replay
@@ -540,9 +566,9 @@ class Run:
             t = self._held_transition(frame)
             assert t is not None
             names = ",".join(v.detector for v in glitches[frame])
-            self._quarantine.append((frame, t.episode, f"audit repair {names}",
+            self._quarantine.append((frame, t.episode, f"{action} {names}",
                                      quarantine_blob(replace(t, violations=glitches[frame]))))
-            self.record_violations(frame, t.episode, glitches[frame], "audit repair")
+            self.record_violations(frame, t.episode, glitches[frame], action)
         # first the restore points whose replay memory held an original glitch (checkpoints
         # ascend in `added`; the creation's holds nothing): a crash before the repair's commit
         # leaves a newest checkpoint that reads no rewritten block

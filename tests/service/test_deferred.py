@@ -178,3 +178,66 @@ def test_late_crossings_keep_capsules_that_replay(tmp_path: Path, policy: str) -
         assert replay(stored).mismatch is None
         replayed += 1
     assert replayed == len(crossings), (replayed, len(crossings))
+
+
+def test_late_rollback_weights_rewinds_the_learner_and_keeps_the_experience(
+        tmp_path: Path) -> None:
+    """late_rollback="weights": the learner's tensors become the newest checkpoint's at or
+    before the glitch, the glitched transition a dead end (a copy quarantined), the frames and
+    the rest of the replay memory stay, the later checkpoints (trained on the glitch) go, and
+    the state is committed: it reopens to the same digest."""
+    import torch
+
+    from detectors import Violation
+
+    run = Run.create(_config(on_violation="rollback", late_rollback="weights", guard=True),
+                     tmp_path / "w")
+    run.step(700)  # trains from frame 100; checkpoints every 100 frames
+    frame_now, replay_before = run.frame, run.replay_frames()
+    glitch = 450  # a frame the replay memory holds, with checkpoints before and after it
+    assert glitch in replay_before
+    before = max(f for f in run.storage.checkpoints if f <= glitch)
+    expected, _ = run.storage.read_checkpoint(before)
+    kept = run.replay.export(run.replay.first_seq_at_or_after(glitch),
+                             run.replay.first_seq_at_or_after(glitch) + 1)
+    run._late_rewind({glitch: (Violation("tunnelling", glitch, 2.0, "test glitch"),)})
+    assert run.frame == frame_now and run.replay_frames() == replay_before
+    tensors = run.learner.tensors()
+    learned = [k for k in expected if k.startswith(("online.", "target.", "optim."))]
+    assert learned and all(torch.equal(tensors[k], expected[k]) for k in learned)
+    seq = run.replay.first_seq_at_or_after(glitch)
+    row = run.replay.export(seq, seq + 1)
+    assert row["reward"][0] == 0.0 and bool(row["terminated"][0])
+    assert (row["obs"][0] == kept["obs"][0]).all()
+    assert all(f <= before or f == frame_now for f in run.storage.checkpoints)
+    digest = run.digest()
+    # the repair's checkpoint committed it
+    assert [v.action for v in run.violations() if v.frame == glitch] == [
+        "late rollback (weights)"]
+    run.close()
+    again = Run.open(tmp_path / "w", run.id)
+    try:
+        assert again.digest() == digest
+        assert [v.action for v in again.violations() if v.frame == glitch] == [
+            "late rollback (weights)"]
+        assert again.restores() == []
+    finally:
+        again.close()
+
+
+def test_late_rollback_weights_on_thinwall_never_moves_the_frames_back(
+        tmp_path: Path) -> None:
+    run = Run.create(_config(on_violation="rollback", late_rollback="weights"), tmp_path / "t")
+    frames = []
+    for _ in range(12):
+        run.step(100)
+        frames.append(run.frame)
+    run.close()
+    again = Run.open(tmp_path / "t", run.id)
+    try:
+        actions = {v.action for v in again.violations()}
+        assert frames == sorted(frames) and frames[-1] == 1200
+        assert actions == {"late rollback (weights)"}, actions
+        assert again.restores() == []
+    finally:
+        again.close()
