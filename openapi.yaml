@@ -1905,6 +1905,13 @@ components:
           minimum: 1.0
           title: Detection Lag
           default: 500
+        late_rollback:
+          type: string
+          enum:
+          - exact
+          - weights
+          title: Late Rollback
+          default: exact
         retention_bytes:
           type: integer
           minimum: 65536.0
@@ -2497,6 +2504,13 @@ components:
           minimum: 1.0
           title: Detection Lag
           default: 500
+        late_rollback:
+          type: string
+          enum:
+          - exact
+          - weights
+          title: Late Rollback
+          default: exact
         retention_bytes:
           type: integer
           minimum: 65536.0
