@@ -185,10 +185,16 @@ def mp4(frames: list[NDArray[np.uint8]], out: Path) -> None:
 
 
 def render_to(stored: StoredCapsule, out: Path) -> Path:
+    """Render a run's stored capsule to `out` (see write_frames)."""
+    check_output(out)
+    return write_frames(stored.capsule, _model_of(stored), out)
+
+
+def write_frames(capsule: Capsule, model: mujoco.MjModel, out: Path) -> Path:
     """Render to `out`: an animated GIF (`.gif`), an MP4 (`.mp4`) or a directory of PNGs
     (0000.png, ...)."""
     check_output(out)
-    frames = render_frames(stored.capsule, _model_of(stored))
+    frames = render_frames(capsule, model)
     if out.suffix == ".gif":
         out.write_bytes(gif(frames))
         return out

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from detectors.capsule import Capsule, Mismatch, resimulate
 from service.config import RunConfig
 from service.envs import replay_env
-from service.errors import RunNotFound
+from service.errors import InvalidValue, RunNotFound
 from service.storage import queries
 from service.storage.blobs import BlobStore, FileBlobs, PostgresBlobs
 from service.storage.capsules import CapsuleRow, capsule_row, read_capsule
@@ -71,3 +72,44 @@ def replay(stored: StoredCapsule) -> ReplayReport:
     c = stored.capsule
     return ReplayReport(stored.run_id, stored.row.violation_id, stored.config.env_id,
                         c.first_frame, c.frame, c.steps, c.complete, mismatch)
+
+
+@dataclass(frozen=True)
+class FileReplay:
+    """A capsule file re-simulated: what to print, the first mismatch (None: identical), and
+    the capsule and model to render it with."""
+
+    line: str
+    mismatch: Mismatch | None
+    capsule: Capsule
+    model: Any
+
+
+def replay_file(path: Path) -> FileReplay:
+    """A capsule file re-simulated on a fresh env of the id it names (CorruptFile naming the
+    path if it is not a capsule file)."""
+    import gymnasium as gym
+
+    import scenes
+    from service.storage.capsule_file import decode_capsule
+
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InvalidValue("file", str(path), f"cannot be read: {exc.strerror}") from exc
+    capsule = decode_capsule(data, str(path))
+    if not capsule.env_id:
+        raise InvalidValue("file", str(path), "names no env id to re-simulate on")
+    scenes.register_envs()
+    env = gym.make(capsule.env_id)
+    try:
+        mismatch = resimulate(env, capsule)
+        model = env.unwrapped.model
+    finally:
+        env.close()
+    head = (f"capsule {path.name} ({capsule.env_id}): frames {capsule.first_frame}.."
+            f"{capsule.first_frame + capsule.steps - 1}, violating step {capsule.frame}, "
+            f"{'complete' if capsule.complete else 'ended early'}")
+    line = (f"{head}; re-simulated: all {capsule.steps} states identical bit for bit"
+            if mismatch is None else f"{head}; re-simulated: first mismatch at {mismatch}")
+    return FileReplay(line, mismatch, capsule, model)
