@@ -70,6 +70,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     settings = Settings.build(given, args.config)
     check_exposure(settings)  # beyond loopback: a token or --insecure, before anything else
     configure_logging(settings.log_level, settings.log_format)
+    if settings.database is not None:  # unreachable (or not migratable): told before binding
+        settings.store.store_rows().close()
     data_dir = Path(settings.data_dir)
     # the port first, then the data directory's lock, then anything in it: a start that
     # fails leaves the directory as it found it
@@ -87,7 +89,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         port = bound_port(sock)
         host = f"[{settings.host}]" if ":" in settings.host else settings.host
         print(f"simguard: dashboard at http://{host}:{port}/  "
-              f"(API http://{host}:{port}/api/v1, data in {settings.data_dir})", flush=True)
+              f"(API http://{host}:{port}/api/v1, data in {settings.store.describe()})",
+              flush=True)
         log.info("serving on %s:%d, data in %s (pid %d)", host, port, data_dir, os.getpid(),
                  extra={"event": "serve", "port": port, "data_dir": str(data_dir)})
         config = uvicorn.Config(create_app(settings, data_lock=lock), host=settings.host,

@@ -90,9 +90,7 @@ class Settings(BaseSettings):
         if v in ("", None):
             return None
         if not isinstance(v, str) or not v.startswith(("postgresql://", "postgres://")):
-            shown = v.split("@")[-1] if isinstance(v, str) else v
-            raise ValueError(f"must be a postgresql:// URL (or empty for the embedded store), "
-                             f"not {shown!r}")
+            raise ValueError("must be a postgresql:// URL (or empty for the embedded store)")
         return v
 
     @field_validator("default_run_env", mode="before")

@@ -157,7 +157,7 @@ def test_the_database_setting_selects_the_cluster_store(tmp_path: Path) -> None:
     assert Settings(data_dir=tmp_path, database=url).store == StoreLocation(tmp_path, url)
     assert not Settings(data_dir=tmp_path, database="").store.clustered
     with pytest.raises(ValidationError, match=r"database\n[^\n]*must be a postgresql:// URL"
-                                              r"[^\n]*'host/db'"):
+                                              r"[^\n]*'mysql://me@host/db'"):
         Settings(data_dir=tmp_path, database="mysql://me@host/db")
 
 
@@ -177,3 +177,22 @@ def test_the_command_line_on_each_store(store: StoreLocation,
     assert main(["runs", *where]) == 0
     assert capsys.readouterr().out.splitlines()[1].split()[:4] == [run_id, "CartPole-v1", "100",
                                                                    "closed"]
+
+
+def test_serve_with_an_unreachable_database_says_so_and_creates_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import signal
+
+    from service.cli import main
+
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        assert main(["serve", "--port", "0", "--data-dir", str(tmp_path / "d"), "--database",
+                     "postgresql://nobody:pw@127.0.0.1:1/simguard"]) == 2
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    err = capsys.readouterr().err
+    assert "database='postgresql://nobody:***@127.0.0.1:1/simguard': cannot connect" in err
+    assert "pw" not in err.replace("postgresql", "")
+    assert not (tmp_path / "d").exists()
