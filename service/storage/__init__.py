@@ -1,7 +1,9 @@
-"""Storage: SQLite (WAL) rows plus crash-safe safetensors files, one directory per run.
+"""Storage: a run's rows and blobs in the embedded store (SQLite WAL plus crash-safe
+safetensors files, one directory per run) or the cluster store (PostgreSQL); the rest of the
+service reaches either through this package alone (service/storage/location.py says which).
 
 Storage, Commit and Drop are resolved on first use: the store imports torch, and readers of
-the SQLite file alone (the API's views, `simguard runs`) must not pay for it."""
+the rows alone (the API's views, `simguard runs`) must not pay for it."""
 
 from __future__ import annotations
 

@@ -44,8 +44,6 @@ UPSERT_CHECKPOINT = upsert("checkpoints", CHECKPOINT_COLS, ("run_id", "frame"))
 UPSERT_EPISODE = upsert("episodes", ("run_id", "episode", "first_frame", "seed"),
                         ("run_id", "episode"))
 
-KINDS = ("blocks", "checkpoints", "weights")
-
 
 @dataclass(frozen=True)
 class Drop:
