@@ -54,6 +54,39 @@ def kill_trials(where: StoreLocation, trials: int, seed: int, learner: str = "dq
         run.close()
 
 
+def test_sigkill_inside_the_commit_leaves_the_previous_checkpoint(
+        store: StoreLocation) -> None:
+    """Killed after every row and blob of checkpoint 300 was written, before COMMIT."""
+    env = {**os.environ, "PYTHONPATH": f"{WORKER.parent}{os.pathsep}{os.getcwd()}"}
+    child = subprocess.Popen([sys.executable, str(WORKER.with_name("commit_kill_worker.py")),
+                              str(store.data_dir), store.database or ""],
+                             stdout=subprocess.PIPE, text=True, env=env)
+    assert child.stdout is not None
+    run_id, _ = child.stdout.readline().split()
+    assert child.stdout.readline().strip() == "in-commit"
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    run = Run.open(store, run_id)
+    try:
+        assert run.frame == 200 and [c.frame for c in run.checkpoints()] == [0, 100, 200]
+        assert run.digest() == run.checkpoints()[-1].digest
+        db = run.storage.db
+        assert db.rows("SELECT frame FROM runs WHERE id=?", (run_id,)) == [(200,)]
+        named = {r.file.path for r in [*run.storage.blocks.values(),
+                                       *run.storage.weights.values(), *run.checkpoints()]}
+        if store.clustered:  # nothing of the killed transaction is there
+            stored = {p for (p,) in db.rows("SELECT path FROM blobs WHERE run_id=?", (run_id,))}
+        else:  # its files were removed as orphans on open
+            root = run.storage.root
+            stored = {f"{p.parent.name}/{p.name}" for p in root.glob("*/*")
+                      if p.parent.name in ("blocks", "checkpoints", "weights")}
+        assert stored == named
+        run.step(150)
+        assert run.frame == 350
+    finally:
+        run.close()
+
+
 def test_sigkill_short(store: StoreLocation) -> None:
     kill_trials(store, trials=3, seed=1)
 
