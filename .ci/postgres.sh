@@ -42,9 +42,13 @@ start)
     port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
     as_owner "$bin/initdb" -D "$dir/data" -U simguard -A trust -E UTF8 >"$dir/initdb.log" 2>&1 \
         || { cat "$dir/initdb.log" >&2; exit 1; }
-    # fsync stays on: the crash tests rely on committed transactions surviving a kill
+    # fsync stays on: the crash tests rely on committed transactions surviving a kill.
+    # wal_init_zero/wal_recycle off: on copy-on-write virtual disks (this CI's) an fdatasync
+    # after overwriting preallocated WAL takes ~4 ms against ~0.3 ms after appending to fresh
+    # blocks; PostgreSQL documents both settings for such storage.
     as_owner "$bin/pg_ctl" -D "$dir/data" -l "$dir/data/server.log" -w -t 60 \
-        -o "-c listen_addresses=127.0.0.1 -p $port -k $dir/data -c max_connections=200" \
+        -o "-c listen_addresses=127.0.0.1 -p $port -k $dir/data -c max_connections=200 \
+            -c wal_init_zero=off -c wal_recycle=off" \
         start >&2 || { cat "$dir/data/server.log" >&2; exit 1; }
     as_owner "$bin/createdb" -h 127.0.0.1 -p "$port" -U simguard simguard_test >&2
     echo "postgresql://simguard@127.0.0.1:$port/simguard_test"
