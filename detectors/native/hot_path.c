@@ -477,10 +477,23 @@ int64_t sg_reader_size(void) { return (int64_t)sizeof(sg_reader); }
 /* |x|^2 of a float buffer into *out (NaN if it holds one): 1; 0 when `obj` is no C-contiguous
    buffer of float64 or float32 (the caller marks the input unchecked and Python decides). A
    Python float (numpy's float64 is one) is its own square. */
-static int sg_is_int_format(const char* f) {
-  return f[1] == '\0' && (f[0] == 'b' || f[0] == 'B' || f[0] == 'h' || f[0] == 'H'
-                          || f[0] == 'i' || f[0] == 'I' || f[0] == 'l' || f[0] == 'L'
-                          || f[0] == 'q' || f[0] == 'Q' || f[0] == '?');
+/* A C-contiguous buffer of `obj` and its item format as one letter (a byte-order prefix
+   '=', '@' or '<' dropped; 0 for anything longer): 1, the view to release after; 0 when it
+   has none (the error cleared). */
+static int sg_buffer(PyObject* obj, Py_buffer* view, char* kind) {
+  if (!PyObject_CheckBuffer(obj)) return 0;
+  if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+    PyErr_Clear();
+    return 0;
+  }
+  const char* f = view->format != NULL ? view->format : "B";
+  if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
+  *kind = f[1] == '\0' ? f[0] : 0;
+  return 1;
+}
+
+static int sg_is_int(char k) {
+  return k != 0 && strchr("bBhHiIlLqQ?", k) != NULL;
 }
 
 static int sg_square_norm(PyObject* obj, double* out) {
@@ -493,23 +506,18 @@ static int sg_square_norm(PyObject* obj, double* out) {
     *out = 0.0;
     return 1;
   }
-  if (!PyObject_CheckBuffer(obj)) return 0;
   Py_buffer view;
-  if (PyObject_GetBuffer(obj, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
-    PyErr_Clear();
-    return 0;
-  }
+  char k;
+  if (!sg_buffer(obj, &view, &k)) return 0;
   int ok = 1;
   double sum = 0.0;
-  const char* f = view.format != NULL ? view.format : "B";
-  if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
-  if (f[0] == 'd' && f[1] == '\0' && view.itemsize == 8) {
+  if (k == 'd' && view.itemsize == 8) {
     const double* x = (const double*)view.buf;
     for (Py_ssize_t i = 0; i < view.len / 8; i++) sum += x[i] * x[i];
-  } else if (f[0] == 'f' && f[1] == '\0' && view.itemsize == 4) {
+  } else if (k == 'f' && view.itemsize == 4) {
     const float* x = (const float*)view.buf;
     for (Py_ssize_t i = 0; i < view.len / 4; i++) sum += (double)x[i] * (double)x[i];
-  } else if (!sg_is_int_format(f)) {  /* integers: 0, as instability.square_norm */
+  } else if (!sg_is_int(k)) {  /* integers: 0, as instability.square_norm */
     ok = 0;
   }
   PyBuffer_Release(&view);
@@ -549,23 +557,18 @@ static int sg_copy_floats(PyObject* obj, double* to, int64_t n) {
     to[0] = x;
     return 1;
   }
-  if (!PyObject_CheckBuffer(obj)) return 0;
-  if (PyObject_GetBuffer(obj, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
-    PyErr_Clear();
-    return 0;
-  }
-  const char* f = view.format != NULL ? view.format : "B";
-  if (f[0] == '=' || f[0] == '@' || f[0] == '<') f++;
+  char k;
+  if (!sg_buffer(obj, &view, &k)) return 0;
   int copied = 0;
-  if (f[1] == '\0' && view.len == (Py_ssize_t)view.itemsize * n) {
-    if (f[0] == 'd' && view.itemsize == 8) {
+  if (view.len == (Py_ssize_t)view.itemsize * n) {
+    if (k == 'd' && view.itemsize == 8) {
       memcpy(to, view.buf, sizeof(double) * n);
       copied = 1;
-    } else if (f[0] == 'f' && view.itemsize == 4) {
+    } else if (k == 'f' && view.itemsize == 4) {
       const float* x = (const float*)view.buf;
       for (int64_t i = 0; i < n; i++) to[i] = (double)x[i];
       copied = 1;
-    } else if ((f[0] == 'q' || f[0] == 'l') && view.itemsize == 8) {  /* int64 */
+    } else if ((k == 'q' || k == 'l') && view.itemsize == 8) {  /* int64 */
       const int64_t* x = (const int64_t*)view.buf;
       for (int64_t i = 0; i < n; i++) to[i] = (double)x[i];
       copied = 1;
