@@ -95,7 +95,7 @@ int sg_simulate(sg_meter* s, int n) {
     s->work_actuators = 0.0;
     s->work_constraints = 0.0;
   }
-  mjfLogHandler previous = NULL;
+  mjfLogHandler volatile previous = NULL;  /* volatile: read after a longjmp */
   if (s->set_tls_handler != NULL) {
     previous = s->set_tls_handler(sg_log_handler);
     /* warnings go where they went before: an outer thread handler, else the global one */
