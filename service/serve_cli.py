@@ -22,6 +22,10 @@ FLAGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("--host", {}), ("--port", {"type": int}), ("--data-dir", {}),
     ("--database", {"help": "postgresql://... : runs' rows and blobs in PostgreSQL (the "
                             "cluster store; default: SQLite and files in --data-dir)"}),
+    ("--executor", {"choices": ["local", "ray"],
+                    "help": "where runs train: local processes (default) or a Ray cluster"}),
+    ("--ray-address", {"help": "HOST:PORT of the Ray cluster's head (--executor ray)"}),
+    ("--ray-num-cpus", {"type": float, "help": "CPUs each run's Ray actor reserves (1)"}),
     ("--max-concurrent-runs", {"type": int}), ("--memory-budget-bytes", {"type": int}),
     ("--default-run-env", {"help": "env of the run created in an empty data dir ('': none)"}),
     ("--default-run-frames", {"type": int}),
@@ -72,14 +76,24 @@ def cmd_serve(args: argparse.Namespace) -> int:
     configure_logging(settings.log_level, settings.log_format)
     if settings.database is not None:  # unreachable (or not migratable): told before binding
         settings.store.store_rows().close()
+    executor = None
+    if settings.executor != "local":  # a cluster it cannot reach: told before binding too
+        from service.executor.factory import open_executor
+
+        executor = open_executor(settings)
     data_dir = Path(settings.data_dir)
     # the port first, then the data directory's lock, then anything in it: a start that
     # fails leaves the directory as it found it
-    sock = bind_listener(settings.host, settings.port, data_dir)
     try:
-        lock = DataLock.acquire(data_dir, "simguard serve", port=bound_port(sock))
+        sock = bind_listener(settings.host, settings.port, data_dir)
+        try:
+            lock = DataLock.acquire(data_dir, "simguard serve", port=bound_port(sock))
+        except BaseException:
+            sock.close()
+            raise
     except BaseException:
-        sock.close()
+        if executor is not None:
+            executor.close()
         raise
     try:
         import uvicorn  # the heavy imports wait until this daemon knows it may start
@@ -93,7 +107,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
               flush=True)
         log.info("serving on %s:%d, data in %s (pid %d)", host, port, data_dir, os.getpid(),
                  extra={"event": "serve", "port": port, "data_dir": str(data_dir)})
-        config = uvicorn.Config(create_app(settings, data_lock=lock), host=settings.host,
+        app = create_app(settings, data_lock=lock, executor=executor)
+        config = uvicorn.Config(app, host=settings.host,
                                 port=port, log_level=settings.log_level, log_config=None,
                                 access_log=False,
                                 timeout_graceful_shutdown=int(settings.stop_timeout_s))

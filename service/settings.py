@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from service.logs import LogFormat
@@ -44,6 +44,11 @@ class Settings(BaseSettings):
     # postgresql://...: the cluster store (rows and blobs in PostgreSQL, the `cluster` extra);
     # None: the embedded store (SQLite and files in data_dir)
     database: str | None = None
+    # where runs train: "local" (a worker process per run on this machine) or "ray" (a Ray
+    # actor per run on the cluster at ray_address; the `cluster` extra)
+    executor: Literal["local", "ray"] = "local"
+    ray_address: str | None = None  # host:port of the cluster's head (the GCS), or "auto"
+    ray_num_cpus: float = Field(default=1.0, gt=0.0)  # CPUs each run's actor reserves
     max_concurrent_runs: int = Field(default_factory=_cpu_count, ge=1)
     # Replay memories and networks of the runs that train at once must fit into this.
     memory_budget_bytes: int = Field(default_factory=_half_of_memory, ge=1 << 20)
@@ -92,6 +97,24 @@ class Settings(BaseSettings):
         if not isinstance(v, str) or not v.startswith(("postgresql://", "postgres://")):
             raise ValueError("must be a postgresql:// URL (or empty for the embedded store)")
         return v
+
+    @field_validator("executor", mode="before")
+    @classmethod
+    def _lower_executor(cls, v: object) -> object:
+        return v.lower() if isinstance(v, str) else v
+
+    @field_validator("ray_address", mode="before")
+    @classmethod
+    def _empty_address_is_none(cls, v: object) -> object:
+        return None if v == "" else v
+
+    @model_validator(mode="after")
+    def _ray_needs_an_address(self) -> Settings:
+        if self.executor == "ray" and self.ray_address is None:
+            raise ValueError("ray_address=None: executor='ray' needs the cluster's address "
+                             "(--ray-address HOST:PORT of its head, or 'auto' for a cluster "
+                             "started on this machine with `ray start`)")
+        return self
 
     @field_validator("default_run_env", mode="before")
     @classmethod

@@ -26,6 +26,7 @@ from service.api.run_payload import RunViews
 from service.api.store_queries import StoreView
 from service.daemon.core import Daemon, default_config
 from service.data_lock import DataLock
+from service.executor.base import Executor
 from service.settings import Settings
 
 DASHBOARD = Path(__file__).resolve().parent.parent / "dashboard"
@@ -33,17 +34,19 @@ log = logging.getLogger("simguard.api")
 
 
 def create_app(settings: Settings, start_daemon: bool = True,
-               data_lock: DataLock | None = None) -> FastAPI:
+               data_lock: DataLock | None = None, executor: Executor | None = None) -> FastAPI:
     """`start_daemon=False` builds the app for its schema only (`simguard openapi`).
     `data_lock`: the data directory's lock, already held (`simguard serve`); without it the
-    app takes the lock itself at start-up (DataDirBusy when another process holds it)."""
+    app takes the lock itself at start-up (DataDirBusy when another process holds it).
+    `executor`: where the daemon's runs train, already connected (`simguard serve`); without
+    it the daemon opens the one the settings name."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # in-process (a TestClient): no server, so no port to name
         lock = data_lock or DataLock.acquire(Path(settings.data_dir), "simguard app")
         try:
-            daemon = Daemon(settings)
+            daemon = Daemon(settings, executor)
             app.state.daemon = daemon
             app.state.store = StoreView(settings.store)
             app.state.views = RunViews(daemon, app.state.store)

@@ -1,6 +1,7 @@
-"""The training daemon: one spawned worker process per run, at most max_concurrent_runs at a
-time (and within the memory budget), the others pending. A supervisor thread owns the workers:
-it starts them, reads their reports, and marks a run failed when its worker dies."""
+"""The training daemon: one worker per run, at most max_concurrent_runs at a time (and within
+the memory budget), the others pending. Its executor (service/executor) says where workers
+run: spawned processes here, or Ray actors. A supervisor thread owns the workers: it starts
+them, reads their reports, and marks a run failed when its worker dies."""
 
 from __future__ import annotations
 
@@ -11,18 +12,18 @@ import os
 import threading
 from collections.abc import Iterator
 from concurrent.futures import Future
-from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
 from service.audit.jobs import AuditJobs
 from service.config import RunConfig
 from service.daemon.budget import check_budget
-from service.daemon.handle import Handle, exit_reason
+from service.daemon.handle import Handle
 from service.daemon.offline import delete_offline, restore_offline
 from service.daemon.registry import ACTIVE, Registry, RunRecord
-from service.daemon.worker import WorkerOptions, worker_main
+from service.daemon.worker import WorkerOptions
 from service.errors import Conflict, RemoteError, TooMany, WrongState
+from service.executor.base import Executor, WorkerGone
 from service.presets import preset_config
 from service.settings import Settings
 
@@ -30,8 +31,13 @@ log = logging.getLogger("simguard.daemon")
 
 
 class Daemon:
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, settings: Settings, executor: Executor | None = None) -> None:
+        """`executor`: where workers run (default: local processes, or the one the settings
+        name, connected here)."""
+        from service.executor.factory import open_executor
+
         self.settings = settings
+        self.executor = executor if executor is not None else open_executor(settings)
         self.data_dir = Path(settings.data_dir)
         self.store = settings.store
         self.registry = Registry(self.store)
@@ -40,7 +46,7 @@ class Daemon:
         self.audits = AuditJobs(self)  # held in `busy` while they run
         self.lock = threading.RLock()
         self.stopping = threading.Event()
-        self.ctx = mp.get_context("spawn")
+        self.ctx = mp.get_context("spawn")  # for audit jobs, which always run here
         self._thread = threading.Thread(target=self._supervise, name="simguard-supervisor",
                                         daemon=True)
 
@@ -63,11 +69,33 @@ class Daemon:
                 continue
             log.info("marked deleted by an older version: %d bytes freed", freed,
                      extra={"run": run_id, "event": "delete"})
+        self._reattach()
         for rec in self.registry.all():
-            if rec.state in ("running", "pending"):
+            if rec.state in ("running", "pending") and rec.id not in self.workers:
                 self.registry.set_state(rec.id, "pending" if self.settings.resume_on_start
                                         else "stopped")
         self._thread.start()
+
+    def _reattach(self) -> None:
+        """Workers that outlive a daemon (Ray actors) are found again by their runs; workers
+        of runs this daemon does not hold any more are ended."""
+        if not self.executor.outlives_daemon:
+            return
+        active = {rec.id for rec in self.registry.all() if rec.state in ACTIVE}
+        for run_id in self.executor.sweep(active):
+            log.warning("ended a worker left running for a run that is not active",
+                        extra={"run": run_id, "event": "killed"})
+        for run_id in sorted(active):
+            link = self.executor.attach(run_id)
+            if link is None:
+                continue
+            h = Handle(run_id, link)
+            self.workers[run_id] = h
+            # the reply carries the worker's status (paused or not), recorded before start
+            # returns; a worker too busy to answer at once is reported as it reports
+            self._send(h, {"op": "status"})
+            log.info("reattached to %s", link.describe(),
+                     extra={"run": run_id, "event": "reattach"})
 
     def supervising(self) -> bool:
         return self._thread.is_alive() and not self.stopping.is_set()
@@ -91,16 +119,16 @@ class Daemon:
             for run_id, h in stuck:
                 log.error("did not stop within %.0f s: killed", timeout,
                           extra={"run": run_id, "event": "killed"})
-                h.process.kill()
+                h.link.kill()
             self._thread.join(5.0)
         else:
             for run_id, h in handles:
-                h.process.join(timeout)
-                if h.process.is_alive():
+                if not h.link.join(timeout):
                     log.error("did not stop within %.0f s: killed", timeout,
                               extra={"run": run_id, "event": "killed"})
-                    h.process.kill()
-                    h.process.join()
+                    h.link.kill()
+                    h.link.join(timeout)
+        self.executor.close()
         self.registry.close()
 
     # --- requests -------------------------------------------------------------------------
@@ -204,8 +232,8 @@ class Daemon:
             h.next_id += 1
             h.futures[h.next_id] = fut
             try:
-                h.conn.send({**msg, "id": h.next_id})
-            except (BrokenPipeError, OSError):
+                h.link.send({**msg, "id": h.next_id})
+            except WorkerGone:
                 h.futures.pop(h.next_id)
                 fut.set_exception(WrongState(h.run_id, "exiting", str(msg.get("op"))))
         return fut
@@ -216,28 +244,21 @@ class Daemon:
                 handles = dict(self.workers)
             if self.stopping.is_set() and not handles:
                 return
-            waitables: list[Any] = [h.conn for h in handles.values()]
-            waitables += [h.process.sentinel for h in handles.values()]
-            ready = set(wait(waitables, timeout=0.2)) if waitables else set()
-            if not waitables:
+            if handles:
+                self.executor.wait([h.link for h in handles.values()], 0.2)
+            else:
                 self.stopping.wait(0.2)
             for run_id, h in handles.items():
-                if h.conn in ready:
+                self._drain(run_id, h)
+                if h.link.exited():
                     self._drain(run_id, h)
-                if h.process.sentinel in ready or not h.process.is_alive():
-                    h.process.join(1.0)
-                    if not h.process.is_alive():
-                        self._drain(run_id, h)
-                        self._finish(run_id, h)
+                    self._finish(run_id, h)
             if not self.stopping.is_set():
                 self._schedule()
 
     def _drain(self, run_id: str, h: Handle) -> None:
-        try:
-            while h.conn.poll():
-                self._on_message(run_id, h, h.conn.recv())
-        except (EOFError, OSError):
-            pass  # the worker is gone; its sentinel tells the rest
+        for msg in h.link.receive():
+            self._on_message(run_id, h, msg)
 
     def _on_message(self, run_id: str, h: Handle, msg: dict[str, Any]) -> None:
         kind = msg.get("type")
@@ -264,14 +285,12 @@ class Daemon:
     def _finish(self, run_id: str, h: Handle) -> None:
         with self.lock:
             self.workers.pop(run_id, None)
-        code = h.process.exitcode
         ex = h.exited
-        log.debug("worker pid %s exited with code %s", h.process.pid, code,
-                  extra={"run": run_id, "event": "exit"})
+        log.debug("%s exited", h.link.describe(), extra={"run": run_id, "event": "exit"})
         if ex is not None and "frame" in ex:  # where the worker's last checkpoint left it
             self.registry.set_status(run_id, {**h.status, "frame": ex["frame"]})
         if ex is None or ex["state"] == "failed":
-            err = ex["error"]["message"] if ex else exit_reason(code)
+            err = ex["error"]["message"] if ex else h.link.exit_reason()
             if ex is None:  # a worker that reported its failure has logged it
                 log.error("failed: %s", err, extra={"run": run_id, "event": "failure"})
             self.registry.set_state(run_id, "failed", err)
@@ -284,7 +303,7 @@ class Daemon:
                 fut.set_exception(WrongState(run_id, "exited", "finish the request"))
         for waiter in h.exit_waiters:
             waiter.set_result(None)
-        h.conn.close()
+        h.link.close()
 
     def _schedule(self) -> None:
         with self.lock:
@@ -303,18 +322,15 @@ class Daemon:
                 self._spawn(rec)
 
     def _spawn(self, rec: RunRecord) -> None:
-        parent, child = self.ctx.Pipe(duplex=True)
         s = self.settings
-        opts = WorkerOptions(str(self.data_dir), rec.id, rec.total_frames, s.torch_threads,
-                             s.status_interval_s, os.getpid(), s.log_level, s.log_format,
-                             s.log_summary_interval_s, s.database)
-        proc = self.ctx.Process(target=worker_main, args=(opts, child),
-                                name=f"simguard-run-{rec.id}")
-        proc.start()
-        child.close()
-        self.workers[rec.id] = Handle(rec.id, proc, parent)  # live status: from its first report
+        # absolute: a worker elsewhere (a Ray actor) does not start in this directory
+        opts = WorkerOptions(str(self.data_dir.absolute()), rec.id, rec.total_frames,
+                             s.torch_threads, s.status_interval_s, os.getpid(), s.log_level,
+                             s.log_format, s.log_summary_interval_s, s.database)
+        link = self.executor.start(opts, rec.memory_bytes)
+        self.workers[rec.id] = Handle(rec.id, link)  # live status: from its first report
         self.registry.set_state(rec.id, "running")
-        log.info("worker pid %s", proc.pid, extra={"run": rec.id, "event": "spawn"})
+        log.info("%s", link.describe(), extra={"run": rec.id, "event": "spawn"})
 
 
 def default_config(env_id: str, frames: int | None = None) -> RunConfig:

@@ -1,34 +1,40 @@
-"""A run's worker process (spawned): opens the run, trains it, answers the daemon's commands
-over a pipe and reports its status and curve samples. One process per run, so a crash or a
-SIGKILL takes down only this run."""
+"""A run's worker: opens the run, trains it, answers the daemon's commands over a channel
+and reports its status and curve samples. Where it runs is the executor's business
+(service/executor/): a spawned process per run over a pipe (local.py), or a Ray actor
+(ray_actor.py); either way a crash takes down only this run."""
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import logging
 import os
-import signal
-import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass
-from multiprocessing.connection import Connection
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from service.daemon.summary import ViolationSummary
 from service.errors import Conflict, describe
-from service.logs import LogFormat, configure_logging
+from service.logs import LogFormat
 from service.storage.location import StoreLocation
 
 if TYPE_CHECKING:
     from service.history import Progress
 
-PR_SET_PDEATHSIG = 1
 OPEN_RETRY_S = 15.0  # a killed predecessor may hold the run's lock for a moment
 STOP_REASONS = {"stopped": "stop command", "interrupted": "shutdown"}
 log = logging.getLogger("simguard.worker")
+
+
+class Channel(Protocol):
+    """The worker's end of its link to the daemon (a multiprocessing Connection is one)."""
+
+    def send(self, obj: Any) -> None: ...
+
+    def poll(self, timeout: float | None = 0.0) -> bool: ...
+
+    def recv(self) -> Any: ...
 
 
 @dataclass(frozen=True)
@@ -38,25 +44,20 @@ class WorkerOptions:
     total_frames: int | None
     torch_threads: int
     status_interval_s: float
-    parent_pid: int
+    parent_pid: int  # the daemon's pid (local workers die with it); 0: none to watch
     log_level: str = "info"
     log_format: LogFormat = "text"
     log_summary_interval_s: float = 10.0
     database: str | None = None  # the cluster store's URL (None: embedded in data_dir)
-
-
-def _die_with_parent(parent_pid: int) -> None:
-    """If the daemon dies (even by SIGKILL), so does this worker, releasing the run's lock."""
-    # not Linux (no libc.so.6): the parent-pid check in the loop still ends orphans
-    with contextlib.suppress(OSError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent_pid:
-        os._exit(1)
+    # facts the executor adds to every status report (a Ray actor's node)
+    placement: dict[str, Any] = field(default_factory=dict)
 
 
 class Worker:
-    def __init__(self, opts: WorkerOptions, conn: Connection) -> None:
+    def __init__(self, opts: WorkerOptions, conn: Channel,
+                 daemon_gone: Callable[[], bool] = lambda: False) -> None:
         self.opts, self.conn = opts, conn
+        self.daemon_gone = daemon_gone
         self.run: Any = None
         self.paused = False
         self.stop_reason: str | None = None  # "stopped" (by a command) or "interrupted"
@@ -99,7 +100,8 @@ class Worker:
             "loss": now.loss, "epsilon": now.epsilon, "fps": self.fps,
             "replay_window": list(now.replay_window) if now.replay_window else None,
             "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
-            "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid()}
+            "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid(),
+            **self.opts.placement}
 
     def report(self) -> dict[str, Any]:
         """The status now and the curve samples since the last report (one more: now)."""
@@ -129,6 +131,8 @@ class Worker:
                 self.paused = False
                 log.info("continues at frame %d", self.run.frame,
                          extra={"event": "continue", "frame": self.run.frame})
+            elif op == "status":  # the reply carries it (a daemon reattaching asks)
+                pass
             elif op in ("stop", "shutdown"):
                 self.stop_reason = "stopped" if op == "stop" else "interrupted"
             elif op == "restore":
@@ -173,7 +177,7 @@ class Worker:
                 return "interrupted"  # the daemon is gone: checkpoint and end
             if self.stop_reason:
                 return self.stop_reason
-            if os.getppid() != opts.parent_pid:
+            if self.daemon_gone():
                 return "interrupted"
             if not self.paused:
                 if opts.total_frames is not None and run.frame >= opts.total_frames:
@@ -206,13 +210,14 @@ class Worker:
                 self.interval_returns.append(run.last_return)
 
 
-def worker_main(opts: WorkerOptions, conn: Connection) -> None:
-    _die_with_parent(opts.parent_pid)
-    configure_logging(opts.log_level, opts.log_format, run_id=opts.run_id)
-    # Ctrl-C reaches the whole process group; the daemon decides how its workers stop.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    worker = Worker(opts, conn)
-    signal.signal(signal.SIGTERM, lambda *_: setattr(worker, "stop_reason", "interrupted"))
+def serve_run(opts: WorkerOptions, conn: Channel,
+              daemon_gone: Callable[[], bool] = lambda: False,
+              stop_on: Callable[[Worker], None] = lambda _: None) -> int:
+    """Open, train and close the run, telling the daemon how it ended (the last message is
+    always an `exit`); the exit status for the process. `stop_on(worker)` lets the caller
+    wire a signal to the worker before it opens the run."""
+    worker = Worker(opts, conn, daemon_gone)
+    stop_on(worker)
     try:
         worker.open()
         worker.send_status()
@@ -232,14 +237,5 @@ def worker_main(opts: WorkerOptions, conn: Connection) -> None:
     except Exception as exc:  # reported to the daemon, which marks the run failed
         log.exception("failed: %s", exc, extra={"event": "failure"})
         conn.send({"type": "exit", "state": "failed", "error": describe(exc)})
-        code = 1
-    else:
-        code = 0
-    finally:
-        conn.close()
-    # Everything is committed and released (or reported): skip the interpreter's teardown of
-    # torch and MuJoCo, which takes seconds on a busy machine and holds up the daemon's stop.
-    logging.shutdown()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+        return 1
+    return 0
