@@ -74,8 +74,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     settings = Settings.build(given, args.config)
     check_exposure(settings)  # beyond loopback: a token or --insecure, before anything else
     configure_logging(settings.log_level, settings.log_format)
-    if settings.database is not None:  # unreachable (or not migratable): told before binding
-        settings.store.store_rows().close()
+    if settings.database is not None:
+        # unreachable, not migratable, or owned by another daemon: told before binding (the
+        # daemon's own Registry then takes the database's lock for good)
+        from service.daemon.registry import Registry
+
+        Registry(settings.store).close()
     executor = None
     if settings.executor != "local":  # a cluster it cannot reach: told before binding too
         from service.executor.factory import open_executor

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 from service_support import small_config
+from store_support import forget_store, new_store
 
 from scenes import THINWALL_ID
 from service import Run
@@ -196,3 +197,25 @@ def test_serve_with_an_unreachable_database_says_so_and_creates_nothing(
     assert "database='postgresql://nobody:***@127.0.0.1:1/simguard': cannot connect" in err
     assert "pw" not in err.replace("postgresql", "")
     assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.postgres
+def test_a_second_daemon_on_one_database_is_refused_before_it_binds(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import signal
+
+    from service.cli import main
+
+    where = new_store("postgres", tmp_path / "first")
+    owner = Registry(where)  # what the first daemon holds while it runs
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        assert main(["serve", "--port", "0", "--data-dir", str(tmp_path / "second"),
+                     "--database", str(where.database), "--no-default-run"]) == 2
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+        owner.close()
+        forget_store(where)
+    assert "is in use by another simguard daemon" in capsys.readouterr().err
+    assert not (tmp_path / "second").exists()
