@@ -17,7 +17,9 @@ COPY pyproject.toml README.md ./
 COPY detectors ./detectors
 COPY scenes ./scenes
 COPY service ./service
-RUN pip install .
+# EXTRAS=cluster (compose's cluster profile) adds the Ray executor and the PostgreSQL store
+ARG EXTRAS=""
+RUN pip install ".${EXTRAS:+[$EXTRAS]}"
 # The guard's C hot path (detectors/native), built here against the installed MuJoCo so that
 # the daemon's non-root user never compiles; the compiler leaves the image again.
 RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \

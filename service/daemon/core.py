@@ -81,16 +81,18 @@ class Daemon:
         of runs this daemon does not hold any more are ended."""
         if not self.executor.outlives_daemon:
             return
-        active = {rec.id for rec in self.registry.all() if rec.state in ACTIVE}
-        for run_id in self.executor.sweep(active):
+        active = {rec.id: rec.state for rec in self.registry.all() if rec.state in ACTIVE}
+        for run_id in self.executor.sweep(set(active)):
             log.warning("ended a worker left running for a run that is not active",
                         extra={"run": run_id, "event": "killed"})
-        for run_id in sorted(active):
+        for run_id, state in sorted(active.items()):
             link = self.executor.attach(run_id)
             if link is None:
                 continue
             h = Handle(run_id, link)
             self.workers[run_id] = h
+            if state == "pending":  # started just before the last daemon died
+                self.registry.set_state(run_id, "running")
             # the reply carries the worker's status (paused or not), recorded before start
             # returns; a worker too busy to answer at once is reported as it reports
             self._send(h, {"op": "status"})

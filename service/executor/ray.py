@@ -30,6 +30,9 @@ DRAIN_S = 1.0  # how long one poll of an actor waits for its worker's messages
 # an actor Ray cannot reach for now (its node stopped answering) is asked again this often
 # until Ray declares it dead (its node missed its health checks) or it answers
 UNAVAILABLE_RETRY_S = 1.0
+# how long a command waits for the one before it to be queued (an unreachable actor: its run
+# is reported failed once Ray declares it dead)
+COMMAND_TIMEOUT_S = 5.0
 # the drain, the command and one spare: the worker itself trains on a thread of its own
 ACTOR_CONCURRENCY = 3
 
@@ -67,7 +70,7 @@ class ActorLink(WorkerLink):
             # a threaded actor runs calls in any order: one command at a time keeps them in
             # the order sent (each returns once queued, so the wait is one round trip)
             if self.last_command is not None:
-                ray.get(self.last_command)
+                ray.get(self.last_command, timeout=COMMAND_TIMEOUT_S)
             self.last_command = self.actor.command.remote(msg)
         except RayError as exc:
             raise WorkerGone(f"the worker of run {self.run_id} is gone: {exc}") from exc

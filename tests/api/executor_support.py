@@ -15,14 +15,19 @@ ENV = "SIMGUARD_TEST_RAY"
 
 
 def ray_address() -> str:
-    """The test cluster's address, or a skip naming what is missing."""
+    """The test cluster's address, or a skip naming what is missing (a failure where
+    SIMGUARD_TEST_RAY_REQUIRED=1 says the cluster must be there: .ci/run's Ray step)."""
+    missing = None
     if importlib.util.find_spec("ray") is None:
-        pytest.skip("ray is not installed (the cluster extra: pip install 'simguard[cluster]')")
-    address = os.environ.get(ENV, "")
-    if not address:
-        pytest.skip(f"no Ray cluster: set {ENV}=HOST:PORT of its head "
-                    f"(bash .ci/ray.sh start DIR prints one)")
-    return address
+        missing = "ray is not installed (the cluster extra: pip install 'simguard[cluster]')"
+    elif not os.environ.get(ENV):
+        missing = (f"no Ray cluster: set {ENV}=HOST:PORT of its head "
+                   f"(bash .ci/ray.sh start DIR prints one)")
+    if missing is None:
+        return os.environ[ENV]
+    if os.environ.get(f"{ENV}_REQUIRED") == "1":
+        pytest.fail(missing)
+    pytest.skip(missing)
 
 
 def executor_settings(name: str) -> dict[str, Any]:

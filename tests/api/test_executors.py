@@ -20,7 +20,9 @@ from api_support import free_port, start_daemon, tiny_run, wait_for
 from executor_support import EXECUTORS, executor_settings, ray_address
 
 from service.daemon.registry import Registry
-from service.storage.location import StoreLocation
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "service"))
+from store_support import STORE_KINDS, forget_store, new_store
 
 RUNS = "/api/v1/runs"
 
@@ -154,14 +156,18 @@ def test_a_dead_node_fails_its_run_which_resumes_on_another_node(make_client) ->
 
 
 @pytest.mark.ray
-def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path) -> None:
+@pytest.mark.parametrize("store", STORE_KINDS)
+def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path, store: str) -> None:
     """SIGKILL of the daemon leaves its actors training; the next daemon lists every run,
-    reattaches to the live actor (same process, frames go on), and commands reach it."""
+    reattaches to the live actor (same process, frames go on), and commands reach it. On the
+    cluster store too, whose runs any node reaches. The first start takes flags, the second
+    the environment (as compose's cluster profile sets it)."""
     address = ray_address()
+    where = new_store(store, tmp_path / "data")
     port = free_port()
     api = f"http://127.0.0.1:{port}/api/v1"
-    args = ("--executor", "ray", "--ray-address", address)
-    proc = start_daemon(tmp_path / "data", port, *args)
+    db = ("--database", where.database) if where.database else ()
+    proc = start_daemon(where.data_dir, port, "--executor", "ray", "--ray-address", address, *db)
     try:
         ids = [httpx.post(f"{api}/runs", json=tiny_run(seed=s), timeout=60).json()["id"]
                for s in (8, 9)]
@@ -172,35 +178,40 @@ def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path) -> None:
     finally:
         proc.kill()  # SIGKILL: the actor is detached and goes on
         proc.wait(10)
-    time.sleep(1.0)
-    proc = start_daemon(tmp_path / "data", port, *args)
     try:
-        listed = httpx.get(f"{api}/runs", timeout=10).json()["runs"]
-        assert {r["id"] for r in listed} == set(ids)
-        again = wait_for(lambda: (r := httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json())
-                         ["frame"] > got["frame"] + 100 and r, timeout=60)
-        assert again["state"] == "running"
-        assert again["resumed_from"] == got["resumed_from"] == 0  # the same actor, not reopened
-        paused = httpx.post(f"{api}/runs/{ids[0]}/pause", timeout=30).json()
-        assert paused["state"] == "paused"
-        assert httpx.post(f"{api}/runs/{ids[0]}/resume", timeout=30).json()["state"] == \
-            "running"
+        time.sleep(1.0)
+        proc = start_daemon(where.data_dir, port, *db, env={
+            "SIMGUARD_EXECUTOR": "ray", "SIMGUARD_RAY_ADDRESS": address})
+        try:
+            listed = httpx.get(f"{api}/runs", timeout=10).json()["runs"]
+            assert {r["id"] for r in listed} == set(ids)
+            again = wait_for(lambda: (r := httpx.get(f"{api}/runs/{ids[0]}", timeout=5)
+                                      .json())["frame"] > got["frame"] + 100 and r, timeout=60)
+            assert again["state"] == "running"
+            # the same actor, not one reopened from a checkpoint
+            assert again["resumed_from"] == got["resumed_from"] == 0
+            paused = httpx.post(f"{api}/runs/{ids[0]}/pause", timeout=30).json()
+            assert paused["state"] == "paused"
+            assert httpx.post(f"{api}/runs/{ids[0]}/resume", timeout=30).json()["state"] == \
+                "running"
+        finally:
+            proc.send_signal(signal.SIGTERM)  # every actor checkpoints, and is ended
+            out = proc.communicate(timeout=90)[0].decode()
+        assert proc.returncode == 0, out
+        # the actor checkpointed where the daemon last saw it (its own log lines reach the
+        # daemon through Ray, maybe after the daemon is gone)
+        rows = where.store_rows(read_only=True)
+        try:
+            newest = rows.rows("SELECT MAX(frame) FROM checkpoints WHERE run_id=?",
+                               (ids[0],))[0][0]
+        finally:
+            rows.close()
+        registry = Registry(where)
+        try:
+            rec = registry.get(ids[0])
+        finally:
+            registry.close()
+        assert rec.state == "running"  # resumes at the next start
+        assert newest == rec.status["frame"] > again["frame"]
     finally:
-        proc.send_signal(signal.SIGTERM)  # every actor checkpoints, and is ended
-        out = proc.communicate(timeout=90)[0].decode()
-    assert proc.returncode == 0, out
-    # the actor checkpointed where the daemon last saw it (its own log lines reach the
-    # daemon through Ray, maybe after the daemon is gone)
-    where = StoreLocation(tmp_path / "data")
-    db = where.store_rows(read_only=True)
-    try:
-        newest = db.rows("SELECT MAX(frame) FROM checkpoints WHERE run_id=?", (ids[0],))[0][0]
-    finally:
-        db.close()
-    registry = Registry(where)
-    try:
-        rec = registry.get(ids[0])
-    finally:
-        registry.close()
-    assert rec.state == "running"  # resumes at the next start
-    assert newest == rec.status["frame"] > again["frame"]
+        forget_store(where)
