@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 
 from service.errors import InvalidValue
@@ -21,6 +22,9 @@ def open_executor(settings: Settings) -> Executor:
     address = settings.ray_address
     assert address is not None  # the settings refuse ray without an address
     probe_ray_address(address)
+    # Ray folds similar lines of different actors into one ("[repeated 3x across cluster]"):
+    # every worker line names its own run, so the daemon prints each (read when ray loads)
+    os.environ.setdefault("RAY_DEDUP_LOGS", "0")
     try:
         from service.executor.ray import RayExecutor
     except ModuleNotFoundError as exc:
