@@ -1912,6 +1912,13 @@ components:
           - weights
           title: Late Rollback
           default: exact
+        train_on:
+          type: string
+          enum:
+          - all
+          - checked
+          title: Train On
+          default: all
         retention_bytes:
           type: integer
           minimum: 65536.0
@@ -2511,6 +2518,13 @@ components:
           - weights
           title: Late Rollback
           default: exact
+        train_on:
+          type: string
+          enum:
+          - all
+          - checked
+          title: Train On
+          default: all
         retention_bytes:
           type: integer
           minimum: 65536.0

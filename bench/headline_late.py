@@ -19,6 +19,9 @@ bins) -- for the same frames, seeds and evaluation, under:
 - deferred-half-weights / deferred-5-weights: the same lags, rollback with
   late_rollback="weights": the learner goes back to the newest checkpoint at or before the
   glitch, the experience since is kept with the glitched transitions as dead ends;
+- deferred-half-checked / deferred-5-checked: the same lags, train_on="checked": the learner
+  samples only frames the detector has cleared, so a late crossing is made a dead end in
+  place and nothing learned needs undoing (no restore);
 - late-continue / late-audit / late-repair: no guard for the first 40% of the frames (the
   unguarded agent has begun to exploit), then the guard switched on (Run.change_guard, inline
   rollback) and training goes on: simply continuing; after an audit of the history so far
@@ -29,7 +32,7 @@ bins) -- for the same frames, seeds and evaluation, under:
 Each final policy is evaluated greedily on 100 fresh episodes from the usual start, guard
 off: exploit rate (reached the goal through the wall), legitimate success, mean return.
 
-    python -m bench.headline_late                      # 2 scenes x 12 conditions x 5 seeds
+    python -m bench.headline_late                      # 2 scenes x 14 conditions x 5 seeds
     python -m bench.headline_late --scenes thinwall --seeds 2 --frames 20000 --workers 2
 
 Writes OUT.json and OUT.png and prints a table per scene. Runs go `--workers` at a time, each
@@ -55,7 +58,8 @@ from bench.glitch_eval import Evaluation, evaluate_policy, greedy
 SCENES = {"thinwall": "simguard/ThinWall-v0", "gatepush": "simguard/GatePush-v0"}
 CONDITIONS = ("none", "terminate", "inline", "deferred-half", "deferred-5",
               "deferred-half-keep", "deferred-5-keep", "deferred-half-weights",
-              "deferred-5-weights", "late-continue", "late-audit", "late-repair")
+              "deferred-5-weights", "deferred-half-checked", "deferred-5-checked",
+              "late-continue", "late-audit", "late-repair")
 LATE_FRACTION = 0.4  # the late conditions switch the guard on after this share of the frames
 TERMINATE_IDS = {"simguard/ThinWall-v0": "simguard-bench/ThinWallTerminate-v0",
                  "simguard/GatePush-v0": "simguard-bench/GatePushTerminate-v0"}
@@ -128,6 +132,8 @@ def run_config(scene: str, condition: str, seed: int, frames: int) -> dict[str, 
         return {**deferred, "on_violation": "quarantine"}
     if variant == ["weights"]:
         return {**deferred, "on_violation": "rollback", "late_rollback": "weights"}
+    if variant == ["checked"]:
+        return {**deferred, "on_violation": "rollback", "train_on": "checked"}
     return {**deferred, "on_violation": "rollback"}
 
 

@@ -25,6 +25,7 @@ OnViolation = Literal["rollback", "quarantine", "alert"]
 RestoreMode = Literal["exact", "paper"]
 Detection = Literal["inline", "deferred"]
 LateRollback = Literal["exact", "weights"]
+TrainOn = Literal["all", "checked"]
 
 
 class RunConfig(BaseModel):
@@ -105,6 +106,12 @@ class RunConfig(BaseModel):
     # optimizer, update count) from that checkpoint and keeps the experience since, the
     # glitched transitions rewritten as dead ends (copies quarantined), as an audit's repair.
     late_rollback: LateRollback = "exact"
+    # Deferred detection: "checked" trains the learner only on transitions the detector has
+    # already cleared (learning waits for the verdicts, about one to three lags), so a late
+    # finding has nothing learned to undo: on_violation="rollback" rewrites the glitched
+    # transition in place as a dead end (a copy quarantined) and ends its episode if it still
+    # runs; no restore, the frames do not move. "all": train on everything stored.
+    train_on: TrainOn = "all"
     retention_bytes: int = Field(default=1 << 30, ge=1 << 16)
     # Violation capsules (the physics of the 30 steps before a violating step and 10 after,
     # service/storage/capsules.py): the newest this many are kept, within a quarter of
@@ -159,6 +166,14 @@ class RunConfig(BaseModel):
             if self.detection == "deferred":
                 raise InvalidValue("detection", self.detection,
                                    "defers the guard's detectors, but guard=False turns it off")
+        if self.train_on == "checked" and self.detection != "deferred":
+            raise InvalidValue("train_on", self.train_on,
+                               "waits for the deferred detector's verdicts: it needs "
+                               "detection='deferred'")
+        if self.train_on == "checked" and self.prioritized:
+            raise InvalidValue("train_on", self.train_on,
+                               "samples the checked part of the replay memory uniformly: it "
+                               "does not combine with prioritized=True")
         if self.detection == "deferred" and not self.restore_new_episode:
             raise InvalidValue("restore_new_episode", self.restore_new_episode,
                                "deferred detection restores to a checkpoint whose episode the "

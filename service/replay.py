@@ -133,15 +133,20 @@ class ReplayMemory:
             self.size += 1
         return self.added - 1
 
-    def sample(self, batch_size: int, rng: np.random.Generator, frame: int = 0) -> Batch:
-        """Uniform over the held transitions, or by priority (`frame` anneals beta)."""
-        if self.size == 0:
+    def sample(self, batch_size: int, rng: np.random.Generator, frame: int = 0,
+               below_seq: int | None = None) -> Batch:
+        """Uniform over the held transitions (those before seq `below_seq` if given), or by
+        priority (`frame` anneals beta)."""
+        held = self.size if below_seq is None else min(self.size, below_seq - self.start)
+        if held <= 0:
             raise InvalidValue("batch_size", batch_size, "cannot sample an empty replay memory")
         d = self._data
         if self.priorities is None:
-            idx = (self.start + rng.integers(0, self.size, size=batch_size)) % self.capacity
+            idx = (self.start + rng.integers(0, held, size=batch_size)) % self.capacity
             return Batch(d["obs"][idx], d["action"][idx], d["reward"][idx], d["next_obs"][idx],
                          d["terminated"][idx])
+        if below_seq is not None:
+            raise InvalidValue("below_seq", below_seq, "prioritized sampling takes all held")
         idx, weights = self.priorities.sample(batch_size, self.size, rng, frame)
         return Batch(d["obs"][idx], d["action"][idx], d["reward"][idx], d["next_obs"][idx],
                      d["terminated"][idx], weights, idx)

@@ -318,6 +318,10 @@ class Run:
     # --- late violations (deferred detection) ---------------------------------------------
 
     def _act_on_late(self, findings: list[LateFinding]) -> None:
+        if self.config.on_violation == "rollback" and self.config.train_on == "checked":
+            if findings:
+                self._late_dead_ends({f.frame: f.violations for f in findings})
+            return
         if self.config.on_violation == "rollback" and self.config.late_rollback == "weights":
             if findings:
                 self._late_rewind({f.frame: f.violations for f in findings})
@@ -327,18 +331,35 @@ class Run:
                 continue  # an earlier finding's restore threw this history away
             self._late_violation(found.frame, found.violations)
 
-    def _late_rewind(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
-        """late_rollback="weights": the learner goes back to the newest checkpoint at or
-        before the first glitch (what it learned from the glitches and since is gone), the
-        experience since stays with the glitched transitions as dead ends (Run.repair). The
-        frames do not move, so the detector's history stays valid."""
-        first = min(glitches)
+    def _late_dead_ends(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
+        """train_on="checked": the learner never sampled these frames (they were not cleared),
+        so nothing learned is undone: the glitched transitions become dead ends in place
+        (Run.repair), and a glitch's episode still running ends here."""
+        self._count_late(glitches)
+        episodes = {t.episode for f in glitches if (t := self._held_transition(f)) is not None}
+        report = self.repair(glitches, action="late dead end")
+        for frame in report.not_held:  # not stored (quarantined, evicted): recorded only
+            self.record_violations(frame, self.state.episode_id, glitches[frame],
+                                   "late dead end")
+        if self.state.episode_id in episodes and not self.state.needs_reset:
+            self._end_episode(self.learner.epsilon(self.state.epsilon_step))
+
+    def _count_late(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
+        """Count a batch of late findings and cut their capsules from the ring."""
         self.session_violations += sum(len(v) for v in glitches.values())
         self.session_by_detector.update(v.detector for vs in glitches.values() for v in vs)
         if self.guard is not None:
             for violations in glitches.values():
                 self.guard.late_capsule(violations)
             keep_finished(self.storage, self.guard, self.config.capsule_max)
+
+    def _late_rewind(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
+        """late_rollback="weights": the learner goes back to the newest checkpoint at or
+        before the first glitch (what it learned from the glitches and since is gone), the
+        experience since stays with the glitched transitions as dead ends (Run.repair). The
+        frames do not move, so the detector's history stays valid."""
+        first = min(glitches)
+        self._count_late(glitches)
         before = [f for f in self.storage.checkpoints if f <= first]
         if before:  # a corrupt checkpoint stops it here, before anything changed
             tensors, meta = self.storage.read_checkpoint(max(before))
@@ -433,9 +454,16 @@ class Run:
         cfg, frame = self.config, self.state.frame
         if frame < cfg.learning_starts or self.replay.size < cfg.batch_size:
             return
+        below = None
+        if cfg.train_on == "checked" and self.detector is not None:
+            # only what the detector has cleared (and the run has acted on)
+            below = self.replay.first_seq_at_or_after(self.detector.released_frame + 1)
+            below = self.replay.start if below is None else below  # None: none cleared
+            if below - self.replay.start < cfg.batch_size:
+                return
         if frame % cfg.train_every == 0:
             for _ in range(cfg.gradient_steps):
-                batch = self.replay.sample(cfg.batch_size, self.gens.sample, frame)
+                batch = self.replay.sample(cfg.batch_size, self.gens.sample, frame, below)
                 result = self.learner.update(batch)
                 self.replay.update_priorities(batch, result.td_abs)
                 self.last_loss = result.loss

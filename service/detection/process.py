@@ -74,6 +74,8 @@ class DeferredDetector:
         self._in_flight: deque[tuple[int, list[tuple[int, GuardRecord]]]] = deque()
         self._found: list[LateFinding] = []
         self._last_cleared: tuple[int, GuardRecord] | None = None  # the checker's `prev`
+        # the newest frame cleared whose findings `poll` has handed out (train_on="checked")
+        self.released_frame = -1
         self.lags: deque[int] = deque(maxlen=100_000)  # frames from a record to its verdict
         self._frame_now = 0
         self.failure: DetectorFailed | None = None  # once failed, it stays failed
@@ -100,6 +102,8 @@ class DeferredDetector:
         while self._conn.poll(0):
             self._handle(*self._receive(wait=False, what="polling"))
         found, self._found = self._found, []
+        if self._last_cleared is not None:  # what the caller acts on now is cleared too
+            self.released_frame = self._last_cleared[0]
         return [f for f in found if f.epoch == self.epoch]
 
     def drain(self) -> list[LateFinding]:
@@ -119,6 +123,7 @@ class DeferredDetector:
         self.epoch += 1
         self._buffer = []
         self._last_cleared = None
+        self.released_frame = -1  # the frames moved: wait for the next verdict
 
     def unchecked(self) -> list[tuple[int, GuardRecord]]:
         """Records not yet cleared, in order, of the current epoch."""

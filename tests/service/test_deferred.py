@@ -241,3 +241,50 @@ def test_late_rollback_weights_on_thinwall_never_moves_the_frames_back(
         assert again.restores() == []
     finally:
         again.close()
+
+
+def test_train_on_checked_never_samples_an_uncleared_frame(tmp_path: Path) -> None:
+    """train_on="checked": every batch the learner draws is of frames the detector cleared
+    and the run acted on; late crossings become dead ends in place: no restore, the frames
+    never move back, and each is recorded as a late dead end."""
+    from service.replay import ReplayMemory
+
+    run = Run.create(_config(on_violation="rollback", train_on="checked"), tmp_path / "c")
+    drawn: list[tuple[int, int]] = []  # (newest frame sampled, frames released then)
+    sample = ReplayMemory.sample
+
+    def watched(self: ReplayMemory, *args: Any, **kwargs: Any) -> Any:
+        batch = sample(self, *args, **kwargs)
+        rows = self.export(self.start, self.added)
+        sampled = {bytes(o) for o in batch.obs}
+        newest = max(int(f) for f, o in zip(rows["frame"], rows["obs"], strict=True)
+                     if bytes(o) in sampled)
+        drawn.append((newest, run.detector.released_frame))
+        return batch
+
+    ReplayMemory.sample = watched  # type: ignore[method-assign]
+    try:
+        frames = []
+        for _ in range(10):
+            run.step(100)
+            frames.append(run.frame)
+    finally:
+        ReplayMemory.sample = sample  # type: ignore[method-assign]
+    run.close()
+    assert drawn and all(newest <= released for newest, released in drawn)
+    assert frames == sorted(frames)
+    again = Run.open(tmp_path / "c", run.id)
+    try:
+        actions = {v.action for v in again.violations()}
+        assert actions == {"late dead end"}, actions
+        assert again.restores() == []
+    finally:
+        again.close()
+
+
+def test_train_on_checked_needs_deferred_detection() -> None:
+    # the model's ValidationError (a ValueError) carries the field and the value
+    with pytest.raises(ValueError, match="train_on='checked'.*detection='deferred'"):
+        _config(detection="inline", train_on="checked")
+    with pytest.raises(ValueError, match="train_on='checked'.*prioritized"):
+        _config(train_on="checked", prioritized=True)
