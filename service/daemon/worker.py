@@ -101,7 +101,8 @@ class Worker:
             "replay_window": list(now.replay_window) if now.replay_window else None,
             "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
             "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid(),
-            **self.opts.placement}
+            # the worker's process CPU time so far: what a run costs wherever it runs
+            "cpu_s": round(time.process_time(), 3), **self.opts.placement}
 
     def report(self) -> dict[str, Any]:
         """The status now and the curve samples since the last report (one more: now)."""
