@@ -20,6 +20,7 @@ from service.storage.location import DAEMON_DB_NAME, StoreLocation, as_location
 
 DB_NAME = DAEMON_DB_NAME
 ACTIVE = ("pending", "running", "paused")
+DAEMON_LOCK = "daemon"  # the cluster store's owner (PostgreSQL advisory lock)
 __all__ = ["ACTIVE", "DB_NAME", "SAMPLE_FIELDS", "Registry", "RunRecord"]
 T = TypeVar("T")
 
@@ -30,19 +31,23 @@ class Registry:
     def __init__(self, where: StoreLocation | str | Path) -> None:
         where = as_location(where)
         self._db = where.daemon_rows()
+        self._release: Callable[[], None] = lambda: None
         if where.clustered:
             from service.storage.postgres import PostgresDatabase
 
-            assert isinstance(self._db, PostgresDatabase)
-            if not self._db.try_lock("daemon"):
-                self._db.close()
+            pg = self._db
+            assert isinstance(pg, PostgresDatabase)
+            if not pg.try_lock(DAEMON_LOCK):
+                pg.close()
                 raise Conflict(f"database {where.describe()} is in use by another simguard "
                                f"daemon or command; stop it first, or use another database")
+            self._release = lambda: pg.unlock(DAEMON_LOCK)
         self._lock = threading.Lock()
         self.version = 0  # bumped by every write: readers cache what they built from it
 
     def close(self) -> None:
         with self._lock:
+            self._release()  # before the connection goes (see Storage.close)
             self._db.close()
 
     def _read(self, query: Callable[..., T], *args: Any) -> T:

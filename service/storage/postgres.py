@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import time
 import zlib
 from collections.abc import Iterable, Iterator, Sequence
 from functools import lru_cache
@@ -18,7 +19,10 @@ from service.storage.sql import Row
 # the newest revision in service/storage/migrations/versions (a test checks they agree)
 HEAD_REVISION = "0001"
 MIGRATION_LOCK = 0x53494D47  # "SIMG": one migrator at a time
-RUN_LOCK_CLASS = 1
+# A killed holder's lock is freed only once its backend has seen the connection drop and
+# exited (milliseconds, more on a loaded machine); a taker waits this long before it reports
+# the lock held, as the kernel frees a dead process's flock at once.
+LOCK_GRACE_S = 2.0
 
 
 def redact(url: str) -> str:
@@ -100,9 +104,16 @@ class PostgresDatabase:
     def has_table(self, name: str) -> bool:
         return bool(self.rows("SELECT to_regclass(?) IS NOT NULL", (name,))[0][0])
 
-    def try_lock(self, key: str) -> bool:
-        """A session-level advisory lock named by `key`, held until release or disconnect."""
-        return bool(self.rows("SELECT pg_try_advisory_lock(?)", (_lock_id(key),))[0][0])
+    def try_lock(self, key: str, grace_s: float = LOCK_GRACE_S) -> bool:
+        """A session-level advisory lock named by `key`, held until release or disconnect;
+        False if another session still holds it after `grace_s`."""
+        deadline = time.monotonic() + grace_s
+        while True:
+            if self.rows("SELECT pg_try_advisory_lock(?)", (_lock_id(key),))[0][0]:
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
 
     def unlock(self, key: str) -> None:
         self.rows("SELECT pg_advisory_unlock(?)", (_lock_id(key),))
@@ -115,9 +126,13 @@ def _lock_id(key: str) -> int:
     return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "big", signed=True)
 
 
+def run_lock_key(run_id: str) -> str:
+    return f"run:{run_id}"
+
+
 def lock_run(db: PostgresDatabase, run_id: str) -> None:
     """Conflict when another process has the run open (its session holds the lock)."""
-    if not db.try_lock(f"run:{run_id}"):
+    if not db.try_lock(run_lock_key(run_id)):
         raise Conflict(f"run {run_id} is open in another process (database "
                        f"{redact(db.url)})")
 

@@ -94,12 +94,12 @@ class Storage:
     def _locked(cls, where: StoreLocation, run_id: str, db: Database) -> Storage:
         """The run's storage, holding the run's lock (Conflict when another process has it)."""
         if where.database is not None:
-            from service.storage.postgres import PostgresDatabase, lock_run
+            from service.storage.postgres import PostgresDatabase, lock_run, run_lock_key
 
             assert isinstance(db, PostgresDatabase)
-            lock_run(db, run_id)  # released with the connection
+            lock_run(db, run_id)  # a process that dies releases it with its connection
             return cls(where, run_id, db, PostgresBlobs(db, run_id, where.describe()),
-                       lambda: None)
+                       lambda: db.unlock(run_lock_key(run_id)))
         fd = lock_run_dir(where.run_dir(run_id))
         return cls(where, run_id, db, FileBlobs(where.run_dir(run_id)), lambda: os.close(fd))
 
@@ -154,13 +154,15 @@ class Storage:
         """Undo `create` after the run could not be built (e.g. an unknown env id)."""
         self.db.run("DELETE FROM runs WHERE id=?", (self.run_id,))
         self.blobs.destroy()
-        self.db.close()
         self._release()
+        self.db.close()
 
     def close(self) -> None:
         self.db.run("UPDATE runs SET status='closed' WHERE id=?", (self.run_id,))
-        self.db.close()
+        # released before the connection closes: PostgreSQL frees a closed session's locks
+        # only once its backend has exited, which a reopen right after must not race
         self._release()
+        self.db.close()
 
     def _load_rows(self) -> None:
         q, run = self.db.rows, (self.run_id,)

@@ -33,8 +33,9 @@ def test_a_run_is_held_by_one_storage_at_a_time(store: StoreLocation) -> None:
             Storage.open(store, run.id)
     finally:
         run.close()
-    storage, _, _ = Storage.open(store, run.id)  # released by close
-    storage.close()
+    for _ in range(30):  # released by close, at once: a reopen right after never collides
+        storage, _, _ = Storage.open(store, run.id)
+        storage.close()
 
 
 def test_an_unknown_run_is_not_found(store: StoreLocation) -> None:
