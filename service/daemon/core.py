@@ -37,10 +37,19 @@ class Daemon:
         from service.executor.factory import open_executor
 
         self.settings = settings
-        self.executor = executor if executor is not None else open_executor(settings)
         self.data_dir = Path(settings.data_dir)
         self.store = settings.store
-        self.registry = Registry(self.store)
+        try:
+            self.registry = Registry(self.store)
+        except BaseException:
+            if executor is not None:  # the daemon owns it from here on
+                executor.close()
+            raise
+        try:
+            self.executor = executor if executor is not None else open_executor(settings)
+        except BaseException:
+            self.registry.close()
+            raise
         self.workers: dict[str, Handle] = {}
         self.busy: set[str] = set()  # runs opened outside a worker (an offline restore)
         self.audits = AuditJobs(self)  # held in `busy` while they run

@@ -56,6 +56,13 @@ def test_create_pause_resume_restore_stop(make_client, executor: str) -> None:
     live = _live(c, run)
     assert live is not None and live["pid"] != os.getpid()
     assert ("node" in live) == (executor == "ray")  # an actor says where it runs
+    if executor == "ray":  # the actor holds a CPU and the memory the budget check estimated
+        import ray
+
+        total, free = ray.cluster_resources(), ray.available_resources()
+        assert total["CPU"] - free.get("CPU", 0.0) >= 1.0
+        assert total["memory"] - free.get("memory", 0.0) >= c.app.state.daemon.record(
+            run).memory_bytes > 0
 
     assert c.post(f"{RUNS}/{run}/pause").json()["state"] == "paused"
     held = _get(c, run)["frame"]
