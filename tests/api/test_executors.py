@@ -166,9 +166,10 @@ def test_a_dead_node_fails_its_run_which_resumes_on_another_node(make_client) ->
 @pytest.mark.parametrize("store", STORE_KINDS)
 def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path, store: str) -> None:
     """SIGKILL of the daemon leaves its actors training; the next daemon lists every run,
-    reattaches to the live actor (same process, frames go on), and commands reach it. On the
-    cluster store too, whose runs any node reaches. The first start takes flags, the second
-    the environment (as compose's cluster profile sets it)."""
+    reattaches to the live actor (same process, frames go on), and commands reach it; the
+    actor of a run marked stopped meanwhile is ended (its run then resumes: nothing holds
+    it). On the cluster store too, whose runs any node reaches. The first start takes flags,
+    the second the environment (as compose's cluster profile sets it)."""
     address = ray_address()
     where = new_store(store, tmp_path / "data")
     port = free_port()
@@ -177,16 +178,23 @@ def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path, store: str) -
     proc = start_daemon(where.data_dir, port, "--executor", "ray", "--ray-address", address, *db)
     try:
         ids = [httpx.post(f"{api}/runs", json=tiny_run(seed=s), timeout=60).json()["id"]
-               for s in (8, 9)]
+               for s in (8, 9, 10)]
         assert httpx.post(f"{api}/runs/{ids[1]}/stop", timeout=60).json()["state"] in (
             "stopped", "pending")
+        wait_for(lambda: httpx.get(f"{api}/runs/{ids[2]}", timeout=5).json()["frame"] > 200,
+                 timeout=120)
         got = wait_for(lambda: (r := httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json())
                        ["frame"] > 200 and r, timeout=120)
     finally:
-        proc.kill()  # SIGKILL: the actor is detached and goes on
+        proc.kill()  # SIGKILL: the actors are detached and go on
         proc.wait(10)
     try:
         time.sleep(1.0)
+        registry = Registry(where)  # as `simguard` would while no daemon runs
+        try:
+            registry.set_state(ids[2], "stopped")
+        finally:
+            registry.close()
         proc = start_daemon(where.data_dir, port, *db, env={
             "SIMGUARD_EXECUTOR": "ray", "SIMGUARD_RAY_ADDRESS": address})
         try:
@@ -201,6 +209,20 @@ def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path, store: str) -
             assert paused["state"] == "paused"
             assert httpx.post(f"{api}/runs/{ids[0]}/resume", timeout=30).json()["state"] == \
                 "running"
+
+            def newest(run_id: str) -> int:
+                cps = httpx.get(f"{api}/runs/{run_id}/checkpoints", timeout=5).json()
+                return int(cps["checkpoints"][-1]["frame"])
+
+            swept = newest(ids[2])
+            time.sleep(2.0)  # its actor would checkpoint every 100 frames
+            assert newest(ids[2]) == swept
+            assert httpx.get(f"{api}/runs/{ids[2]}", timeout=5).json()["state"] == "stopped"
+            assert httpx.post(f"{api}/runs/{ids[2]}/stop", timeout=5).status_code == 409
+            httpx.post(f"{api}/runs/{ids[0]}/stop", timeout=60)  # frees a CPU for ids[2]
+            assert httpx.post(f"{api}/runs/{ids[2]}/resume", timeout=30).status_code == 200
+            wait_for(lambda: httpx.get(f"{api}/runs/{ids[2]}", timeout=5).json()["frame"]
+                     > swept + 100, timeout=90)
         finally:
             proc.send_signal(signal.SIGTERM)  # every actor checkpoints, and is ended
             out = proc.communicate(timeout=90)[0].decode()
@@ -210,15 +232,15 @@ def test_a_restarted_daemon_finds_its_actors_again(tmp_path: Path, store: str) -
         rows = where.store_rows(read_only=True)
         try:
             newest = rows.rows("SELECT MAX(frame) FROM checkpoints WHERE run_id=?",
-                               (ids[0],))[0][0]
+                               (ids[2],))[0][0]
         finally:
             rows.close()
         registry = Registry(where)
         try:
-            rec = registry.get(ids[0])
+            rec = registry.get(ids[2])
         finally:
             registry.close()
         assert rec.state == "running"  # resumes at the next start
-        assert newest == rec.status["frame"] > again["frame"]
+        assert newest == rec.status["frame"] > swept + 100
     finally:
         forget_store(where)
