@@ -193,6 +193,8 @@ def test_late_rollback_weights_rewinds_the_learner_and_keeps_the_experience(
     run = Run.create(_config(on_violation="rollback", late_rollback="weights", guard=True),
                      tmp_path / "w")
     run.step(700)  # trains from frame 100; checkpoints every 100 frames
+    assert run.detector is not None  # the real verdicts first, so that none comes in later
+    run._act_on_late(run.detector.drain())
     frame_now, replay_before = run.frame, run.replay_frames()
     glitch = 450  # a frame the replay memory holds, with checkpoints before and after it
     assert glitch in replay_before
