@@ -74,12 +74,12 @@ class Settings(BaseSettings):
     # how often a worker logs a summary of the violations and restores since its last one
     log_summary_interval_s: float = Field(default=10.0, gt=0.0)
 
-    @field_validator("api_token", mode="before")
+    @field_validator("api_token", "ray_address", mode="before")
     @classmethod
-    def _empty_token_is_none(cls, v: object) -> object:
+    def _empty_is_none(cls, v: object) -> object:
         return None if v == "" else v
 
-    @field_validator("log_level", "log_format", mode="before")
+    @field_validator("log_level", "log_format", "executor", mode="before")
     @classmethod
     def _lower(cls, v: object) -> object:
         return v.lower() if isinstance(v, str) else v
@@ -98,15 +98,6 @@ class Settings(BaseSettings):
             raise ValueError("must be a postgresql:// URL (or empty for the embedded store)")
         return v
 
-    @field_validator("executor", mode="before")
-    @classmethod
-    def _lower_executor(cls, v: object) -> object:
-        return v.lower() if isinstance(v, str) else v
-
-    @field_validator("ray_address", mode="before")
-    @classmethod
-    def _empty_address_is_none(cls, v: object) -> object:
-        return None if v == "" else v
 
     @model_validator(mode="after")
     def _ray_needs_an_address(self) -> Settings:
