@@ -63,9 +63,9 @@ class GuardConfig:
     inline: bool = True
     # Violation capsules (detectors/capsule.py): the states of this many
     # steps before a violating step and after it (e.g. CAPSULE_BEFORE, CAPSULE_AFTER: 30, 10).
-    # Off by default (0, 0: no ring): the ring costs about a microsecond a step, as much as the
-    # rest of the guard on the smallest models; the service turns it on for the runs it keeps
-    # capsules of.
+    # Off by default (0, 0: no ring): the ring copies the full physics state every step (in
+    # the native read; about 0.9 us a step on the numpy path), which a plain guard user need
+    # not pay; the service turns it on for the runs it keeps capsules of.
     capsule_before: int = 0
     capsule_after: int = 0
     # Deferred detection: findings come up to this many steps after their step; the ring
@@ -383,7 +383,9 @@ class PhysicsGuard(gym.Wrapper):
         self._reader = SnapshotReader(model, data, contact_floor=self.suite.contact_floor,
                                       meter=self.meter, poses=self.suite.reads_poses,
                                       native=native)
-        self._reader.set_quick_test(self.suite.quick_test())
+        # deferred detection checks elsewhere: its reads need no quick test
+        self._reader.set_quick_test(
+            self.suite.quick_test() if self.guard_config.inline else None)
         self.frame = 0
         self.snapshot: Snapshot | None = None
         self.counts: Counter[str] = Counter()

@@ -333,41 +333,36 @@ class Run:
 
     def _late_dead_ends(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
         """train_on="checked": the learner never sampled these frames (they were not cleared),
-        so nothing learned is undone: the glitched transitions become dead ends in place
-        (Run.repair), and a glitch's episode still running ends here."""
-        self._count_late(glitches)
+        so nothing learned is undone: the glitched transitions become dead ends in place,
+        and a glitch's episode still running ends here."""
         episodes = {t.episode for f in glitches if (t := self._held_transition(f)) is not None}
-        report = self.repair(glitches, action="late dead end")
-        for frame in report.not_held:  # not stored (quarantined, evicted): recorded only
-            self.record_violations(frame, self.state.episode_id, glitches[frame],
-                                   "late dead end")
+        self._late_repair(glitches, "late dead end")
         if self.state.episode_id in episodes and not self.state.needs_reset:
             self._end_episode(self.learner.epsilon(self.state.epsilon_step))
 
-    def _count_late(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
-        """Count a batch of late findings and cut their capsules from the ring."""
+    def _late_rewind(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
+        """late_rollback="weights": the learner goes back to the newest checkpoint at or
+        before the first glitch (what it learned from the glitches and since is gone), the
+        experience since stays with the glitched transitions as dead ends. The frames do not
+        move, so the detector's history stays valid."""
+        before = [f for f in self.storage.checkpoints if f <= min(glitches)]
+        if before:  # a corrupt checkpoint stops it here, before anything changed
+            tensors, meta = self.storage.read_checkpoint(max(before))
+            self.state.rewind_learner(tensors, meta)
+        self._late_repair(glitches, "late rollback (weights)")
+
+    def _late_repair(self, glitches: dict[int, tuple[Violation, ...]], action: str) -> None:
+        """A batch of late findings counted, their capsules cut from the ring, the glitched
+        transitions still held rewritten as dead ends (Run.repair), the others recorded."""
         self.session_violations += sum(len(v) for v in glitches.values())
         self.session_by_detector.update(v.detector for vs in glitches.values() for v in vs)
         if self.guard is not None:
             for violations in glitches.values():
                 self.guard.late_capsule(violations)
             keep_finished(self.storage, self.guard, self.config.capsule_max)
-
-    def _late_rewind(self, glitches: dict[int, tuple[Violation, ...]]) -> None:
-        """late_rollback="weights": the learner goes back to the newest checkpoint at or
-        before the first glitch (what it learned from the glitches and since is gone), the
-        experience since stays with the glitched transitions as dead ends (Run.repair). The
-        frames do not move, so the detector's history stays valid."""
-        first = min(glitches)
-        self._count_late(glitches)
-        before = [f for f in self.storage.checkpoints if f <= first]
-        if before:  # a corrupt checkpoint stops it here, before anything changed
-            tensors, meta = self.storage.read_checkpoint(max(before))
-            self.state.rewind_learner(tensors, meta)
-        report = self.repair(glitches, action="late rollback (weights)")
-        for frame in report.not_held:  # evicted already: recorded, nothing to rewrite
-            self.record_violations(frame, self.state.episode_id, glitches[frame],
-                                   "late rollback (weights)")
+        report = self.repair(glitches, action=action)
+        for frame in report.not_held:  # not stored (quarantined, evicted): recorded only
+            self.record_violations(frame, self.state.episode_id, glitches[frame], action)
 
     def _late_violation(self, frame: int, violations: tuple[Violation, ...]) -> None:
         """A violation of frame `frame` found after the learner may have trained on it:
