@@ -48,9 +48,10 @@ def _bare_step_guard(run: Run) -> float:
         e = int(episodes[i])
         if e != episode:
             episode = e
-            if e not in seeds:
-                continue
-            env.reset(seed=int(seeds[e]))
+            if e in seeds:
+                env.reset(seed=int(seeds[e]))
+        if e not in seeds:  # its reset seed is gone: no re-simulation from its start
+            continue
         env.step(action)
         n += 1
     seconds = time.perf_counter() - t0
