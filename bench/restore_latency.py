@@ -32,29 +32,42 @@ from service import Run, RunConfig
 BLOCK = 1_000
 
 
+def latency_config(capacity: int) -> RunConfig:
+    """The run both restore-latency benches restore: CartPole DQN at `capacity`."""
+    return RunConfig(env_id="CartPole-v1", seed=1, hidden_sizes=(64, 64),
+                     replay_capacity=capacity, block_size=BLOCK, learning_starts=1_000,
+                     train_every=8, retention_bytes=1 << 34)
+
+
+def timed_restores(run: Run, rewinds: list[int], repeats: int,
+                   mode: str) -> dict[int, dict[str, Any]]:
+    """Per rewind of R frames: restore R frames back, then collect them again, `repeats`
+    times; median and max wall ms of `run.restore` (its commit included), the median of the
+    part before the commit, and the frames each discarded."""
+    out: dict[int, dict[str, Any]] = {}
+    for r in rewinds:
+        times, before_commit, discarded = [], [], []
+        for _ in range(repeats):
+            level = run.frame
+            t0 = time.perf_counter()
+            report = run.restore(level - r, mode=mode)
+            times.append(time.perf_counter() - t0)
+            before_commit.append(report.seconds)
+            discarded.append(report.frames_discarded)
+            run.step(level - run.frame)  # collect the rewound frames again
+        out[r] = {"median_ms": 1e3 * statistics.median(times), "max_ms": 1e3 * max(times),
+                  "median_ms_before_commit": 1e3 * statistics.median(before_commit),
+                  "frames_discarded": discarded}
+    return out
+
+
 def measure(capacity: int, rewinds: list[int], repeats: int, mode: str) -> dict[str, Any]:
-    cfg = RunConfig(env_id="CartPole-v1", seed=1, hidden_sizes=(64, 64),
-                    replay_capacity=capacity, block_size=BLOCK, learning_starts=1_000,
-                    train_every=8, retention_bytes=1 << 34)
-    out: dict[str, Any] = {"capacity": capacity, "mode": mode, "rewinds": {}}
-    with tempfile.TemporaryDirectory() as d, Run.create(cfg, d) as run:
+    out: dict[str, Any] = {"capacity": capacity, "mode": mode}
+    with tempfile.TemporaryDirectory() as d, Run.create(latency_config(capacity), d) as run:
         run.step(capacity + 12_000)
         out["stored_bytes"] = run.storage.total_bytes()
         out["replay_bytes"] = run.replay.nbytes
-        for r in rewinds:
-            times, before_commit, discarded = [], [], []
-            for _ in range(repeats):
-                level = run.frame
-                t0 = time.perf_counter()
-                report = run.restore(level - r, mode=mode)
-                times.append(time.perf_counter() - t0)
-                before_commit.append(report.seconds)
-                discarded.append(report.frames_discarded)
-                run.step(level - run.frame)  # collect the rewound frames again
-            out["rewinds"][r] = {"median_ms": 1e3 * statistics.median(times),
-                                 "max_ms": 1e3 * max(times),
-                                 "median_ms_before_commit": 1e3 * statistics.median(before_commit),
-                                 "frames_discarded": discarded}
+        out["rewinds"] = timed_restores(run, rewinds, repeats, mode)
     return out
 
 

@@ -19,7 +19,6 @@ import argparse
 import json
 import os
 import secrets
-import statistics
 import sys
 import tempfile
 import time
@@ -31,38 +30,25 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from service import Run, RunConfig
+from bench.restore_latency import latency_config, timed_restores
+from service import Run
 from service.storage.location import StoreLocation
-
-BLOCK = 1_000
 
 
 def measure(where: StoreLocation, capacity: int, rewinds: list[int], repeats: int,
             modes: list[str]) -> dict[str, Any]:
-    cfg = RunConfig(env_id="CartPole-v1", seed=1, hidden_sizes=(64, 64),
-                    replay_capacity=capacity, block_size=BLOCK, learning_starts=1_000,
-                    train_every=8, retention_bytes=1 << 34)
     out: dict[str, Any] = {"store": "postgresql" if where.clustered else "embedded",
                            "capacity": capacity, "results": {}}
-    with Run.create(cfg, where) as run:
+    with Run.create(latency_config(capacity), where) as run:
         frames = capacity + 12_000
         t0 = time.perf_counter()
         run.step(frames)
         out["collect_frames_per_s"] = frames / (time.perf_counter() - t0)
         out["stored_bytes"] = run.storage.total_bytes()
         for mode in modes:
-            for r in rewinds:
-                times, before_commit = [], []
-                for _ in range(repeats):
-                    level = run.frame
-                    t0 = time.perf_counter()
-                    report = run.restore(level - r, mode=mode)
-                    times.append(time.perf_counter() - t0)
-                    before_commit.append(report.seconds)
-                    run.step(level - run.frame)
-                out["results"][f"{mode} {r}"] = {
-                    "median_ms": 1e3 * statistics.median(times), "max_ms": 1e3 * max(times),
-                    "median_ms_before_commit": 1e3 * statistics.median(before_commit)}
+            for r, row in timed_restores(run, rewinds, repeats, mode).items():
+                out["results"][f"{mode} {r}"] = {k: v for k, v in row.items()
+                                                 if k != "frames_discarded"}
     return out
 
 
