@@ -68,19 +68,35 @@ def _collision_mask(model: mujoco.MjModel) -> NDArray[np.bool_]:
 def _contact_time_constants(model: mujoco.MjModel) -> NDArray[np.float64]:
     """geom x geom: the time constant (s) of the soft contact MuJoCo would make for the pair.
 
-    Mixes the two geoms' solref as MuJoCo does (priority first, then solmix weights), applies
+    Mixes the two geoms' solref as MuJoCo does (priority first, then the mixing rule), applies
     explicit pairs, and the timestep floor of `refsafe` (timeconst >= 2 * timestep). A
     stiffness given directly (negative solref) is read as the time constant 1/sqrt(k) of the
     same spring. How deep soft contacts sink in clean running scales with it (the
-    penetration detector's soft allowance)."""
+    penetration detector's soft allowance).
+
+    The mixing rule depends on the MuJoCo release: up to 4.1 each geom has a `solmix` weight;
+    from 4.2 one model-wide `option/solmix` says average (equal weights) or series
+    (compliances add: tau = sqrt((tau1^2 + tau2^2) / 2), direct stiffnesses included). An
+    average mixes two time constants only; where a geom gives its stiffness directly, the
+    smaller solref wins (the direct one, or the stiffer of two direct ones). Each rule was read
+    off `MjData.contact.solref` of real contacts (tests/detectors/test_model_facts.py)."""
     ref = model.geom_solref[:, 0].copy()
     direct = ref <= 0
     ref[direct] = 1.0 / np.sqrt(np.maximum(-ref[direct], 1e-12))
-    mix = model.geom_solmix
-    m1, m2 = mix[:, None], mix[None, :]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = np.where((m1 + m2) > 1e-15, m1 / (m1 + m2), 0.5)
-    tau = w * ref[:, None] + (1.0 - w) * ref[None, :]
+    r1, r2 = ref[:, None], ref[None, :]
+    d1, d2 = direct[:, None], direct[None, :]
+    weights = getattr(model, "geom_solmix", None)
+    if weights is None and model.opt.solmix == mujoco.mjtSolMix.mjSOLMIX_SERIES:
+        tau = np.sqrt((r1**2 + r2**2) / 2.0)
+    else:
+        if weights is None:
+            w = np.full((len(ref), len(ref)), 0.5)
+        else:
+            m1, m2 = weights[:, None], weights[None, :]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                w = np.where((m1 + m2) > 1e-15, m1 / (m1 + m2), 0.5)
+        stiffest = np.where(d1 & d2, np.minimum(r1, r2), np.where(d1, r1, r2))
+        tau = np.where(d1 | d2, stiffest, w * r1 + (1.0 - w) * r2)
     pri = model.geom_priority
     tau = np.where(pri[:, None] > pri[None, :], ref[:, None], tau)
     tau = np.where(pri[:, None] < pri[None, :], ref[None, :], tau)
