@@ -151,8 +151,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except (SimguardError, ValidationError) as exc:  # as `simguard` reports it (service.cli)
-        print(f"simguard {args.command}: error: {exc}", file=sys.stderr)
+    except (SimguardError, ValidationError) as exc:  # as `simguard` reports it
+        from service.cli import error_lines
+
+        for line in error_lines(exc):
+            print(f"simguard {args.command}: error: {line}", file=sys.stderr)
         return 2
 
 

@@ -11,6 +11,7 @@ from typing import Any, Literal
 from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from service.errors import InvalidValue
 from service.logs import LogFormat
 from service.storage.location import StoreLocation
 
@@ -95,7 +96,11 @@ class Settings(BaseSettings):
         if v in ("", None):
             return None
         if not isinstance(v, str) or not v.startswith(("postgresql://", "postgres://")):
-            raise ValueError("must be a postgresql:// URL (or empty for the embedded store)")
+            from service.storage.postgres import redact
+
+            # the message names the URL without its password (it reaches logs and terminals)
+            raise InvalidValue("database", redact(v) if isinstance(v, str) else v,
+                               "must be a postgresql:// URL (or empty for the embedded store)")
         return v
 
 

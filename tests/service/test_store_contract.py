@@ -158,9 +158,21 @@ def test_the_database_setting_selects_the_cluster_store(tmp_path: Path) -> None:
     url = "postgresql://simguard@127.0.0.1:5432/simguard"
     assert Settings(data_dir=tmp_path, database=url).store == StoreLocation(tmp_path, url)
     assert not Settings(data_dir=tmp_path, database="").store.clustered
-    with pytest.raises(ValidationError, match=r"database\n[^\n]*must be a postgresql:// URL"
-                                              r"[^\n]*'mysql://me@host/db'"):
+    with pytest.raises(ValidationError, match=r"database='mysql://me@host/db': must be a "
+                                              r"postgresql:// URL"):
         Settings(data_dir=tmp_path, database="mysql://me@host/db")
+
+
+def test_a_bad_database_url_is_reported_without_its_password(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from service.cli import main
+
+    assert main(["serve", "--port", "0", "--data-dir", str(tmp_path / "d"), "--database",
+                 "mysql://me:hunter2@host/db"]) == 2
+    err = capsys.readouterr().err
+    assert "database='mysql://me:***@host/db': must be a postgresql:// URL" in err
+    assert "hunter2" not in err
+    assert not (tmp_path / "d").exists()
 
 
 def test_the_command_line_on_each_store(store: StoreLocation,
