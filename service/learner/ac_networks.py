@@ -1,8 +1,11 @@
 """Actor-critic networks for Box actions (SAC, TD3), initialised from an explicit generator
 with nn.Linear's default distributions (as SB3's off-policy MLPs are).
 
-The twin critics are one `CriticEnsemble`: both members' layers are stacked ([2, in, out]) and
-evaluated with one batched matmul per layer, half the kernel launches of two networks. Acting
+The twin critics are one `CriticEnsemble`: both members' layers are stored stacked
+([2, in, out], one tensor per layer for checkpoints and Polyak updates) and evaluated member by
+member with `addmm` on views of them: on one CPU core a batched `baddbmm` was ~25% slower for
+the 256x256 layers and ~10x slower for the one-wide output layer (bench in the commit that
+made this change). Acting
 runs in numpy on views of the actor's parameters (updated in place by Adam and by
 load_state_dict), which costs far less than a torch call for one observation.
 """
@@ -47,13 +50,20 @@ class CriticEnsemble(nn.Module):
                 members: int | None = None) -> torch.Tensor:
         """Q[n, batch]; `members=k`: only the first k members."""
         k = self.n if members is None else members
-        z = torch.cat([obs, action], dim=-1).unsqueeze(0).expand(k, -1, -1)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            z = torch.baddbmm(b[:k], z, w[:k])
-            if i < last:
-                z = torch.relu(z)
-        return z.squeeze(-1)
+        x = torch.cat([obs, action], dim=-1)
+        # unbind: one view per member, whose gradients come back as one stacked tensor
+        layers = [(w.unbind(0), b.unbind(0)) for w, b in zip(self.weights, self.biases,
+                                                               strict=True)]
+        last = len(layers) - 1
+        out = []
+        for member in range(k):
+            z = x
+            for i, (ws, bs) in enumerate(layers):
+                z = torch.addmm(bs[member], z, ws[member])
+                if i < last:
+                    z = torch.relu(z)
+            out.append(z)
+        return torch.cat(out, dim=-1).t()
 
 
 class GaussianActor(nn.Module):

@@ -28,6 +28,7 @@ from service.learner.base import (
     optim_tensors,
     part,
 )
+from service.learner.optim import FusedAdam
 from service.replay import Batch
 
 
@@ -52,9 +53,9 @@ class SACLearner:
                                             requires_grad=self.auto_entropy)
         self.target_entropy = -float(n)
         lr = config.lr
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(), lr=lr, fused=True)
-        self.critic_optim = torch.optim.Adam(self.critic.parameters(), lr=lr, fused=True)
-        self.alpha_optim = torch.optim.Adam([self.log_alpha], lr=lr, fused=True)
+        self.actor_optim = FusedAdam(self.actor.parameters(), lr)
+        self.critic_optim = FusedAdam(self.critic.parameters(), lr)
+        self.alpha_optim = FusedAdam([self.log_alpha], lr)
         self.policy = self.actor.numpy_policy()
         self.updates = 0
 
@@ -86,26 +87,20 @@ class SACLearner:
         alpha = self.log_alpha.detach().exp()
         if self.auto_entropy:
             alpha_loss = -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
-            self.alpha_optim.zero_grad(set_to_none=True)
-            alpha_loss.backward()
-            self.alpha_optim.step()
+            self.alpha_optim.minimize(alpha_loss)
 
         with torch.no_grad():
             next_pi, next_log_pi = self.actor.sample(next_obs, gen)
             next_q = self.critic_target(next_obs, next_pi).min(dim=0).values
             y = reward + cfg.gamma * not_done * (next_q - alpha * next_log_pi)
         q_loss, td_abs = critic_loss(self.critic(obs, action), y, batch.weights)
-        self.critic_optim.zero_grad(set_to_none=True)
-        q_loss.backward()
-        self.critic_optim.step()
+        self.critic_optim.minimize(q_loss)
 
-        self.critic.requires_grad_(False)  # the actor's loss needs dQ/da, not dQ/dweights
+        # the actor's loss goes through the critics; minimize differentiates it with respect
+        # to the actor's weights only (dQ/da, never dQ/dweights)
         q_pi = self.critic(obs, pi).min(dim=0).values
-        self.critic.requires_grad_(True)
         actor_loss = (alpha * log_pi - q_pi).mean()
-        self.actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_optim.step()
+        self.actor_optim.minimize(actor_loss)
 
         polyak(self.critic_target, self.critic, cfg.tau)
         self.updates += 1
@@ -128,13 +123,13 @@ class SACLearner:
 
     def tensors(self) -> dict[str, torch.Tensor]:
         return ({f"online.{k}": v for k, v in self.policy_tensors().items()}
-                | optim_tensors("optim.actor.", self.actor_optim)
-                | optim_tensors("optim.critic.", self.critic_optim)
-                | optim_tensors("optim.alpha.", self.alpha_optim))
+                | optim_tensors("optim.actor.", self.actor_optim.optimizer)
+                | optim_tensors("optim.critic.", self.critic_optim.optimizer)
+                | optim_tensors("optim.alpha.", self.alpha_optim.optimizer))
 
     def load_tensors(self, tensors: dict[str, torch.Tensor], updates: int) -> None:
         self.load_policy(part(tensors, "online."))
-        load_optim(self.actor_optim, part(tensors, "optim.actor."))
-        load_optim(self.critic_optim, part(tensors, "optim.critic."))
-        load_optim(self.alpha_optim, part(tensors, "optim.alpha."))
+        load_optim(self.actor_optim.optimizer, part(tensors, "optim.actor."))
+        load_optim(self.critic_optim.optimizer, part(tensors, "optim.critic."))
+        load_optim(self.alpha_optim.optimizer, part(tensors, "optim.alpha."))
         self.updates = updates

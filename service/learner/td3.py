@@ -25,6 +25,7 @@ from service.learner.base import (
     optim_tensors,
     part,
 )
+from service.learner.optim import FusedAdam
 from service.replay import Batch
 
 
@@ -46,9 +47,8 @@ class TD3Learner:
         self.critic_target = CriticEnsemble(2, obs_dim, n, hidden, generator)
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.critic_target.requires_grad_(False)
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(), lr=config.lr, fused=True)
-        self.critic_optim = torch.optim.Adam(self.critic.parameters(), lr=config.lr,
-                                             fused=True)
+        self.actor_optim = FusedAdam(self.actor.parameters(), config.lr)
+        self.critic_optim = FusedAdam(self.critic.parameters(), config.lr)
         self.policy = self.actor.numpy_policy()
         self.updates = 0
 
@@ -85,16 +85,11 @@ class TD3Learner:
             next_q = self.critic_target(next_obs, next_action).min(dim=0).values
             y = reward + cfg.gamma * not_done * next_q
         q_loss, td_abs = critic_loss(self.critic(obs, action), y, batch.weights)
-        self.critic_optim.zero_grad(set_to_none=True)
-        q_loss.backward()
-        self.critic_optim.step()
+        self.critic_optim.minimize(q_loss)
         if self.updates % cfg.policy_delay == 0:
-            self.critic.requires_grad_(False)
+            # through the first critic; differentiated with respect to the actor's weights only
             actor_loss = -self.critic(obs, self.actor(obs), members=1)[0].mean()
-            self.critic.requires_grad_(True)
-            self.actor_optim.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_optim.step()
+            self.actor_optim.minimize(actor_loss)
             polyak(self.critic_target, self.critic, cfg.tau)
             polyak(self.actor_target, self.actor, cfg.tau)
         return UpdateResult(float(q_loss.detach()), td_abs)
@@ -116,11 +111,11 @@ class TD3Learner:
 
     def tensors(self) -> dict[str, torch.Tensor]:
         return ({f"online.{k}": v for k, v in self.policy_tensors().items()}
-                | optim_tensors("optim.actor.", self.actor_optim)
-                | optim_tensors("optim.critic.", self.critic_optim))
+                | optim_tensors("optim.actor.", self.actor_optim.optimizer)
+                | optim_tensors("optim.critic.", self.critic_optim.optimizer))
 
     def load_tensors(self, tensors: dict[str, torch.Tensor], updates: int) -> None:
         self.load_policy(part(tensors, "online."))
-        load_optim(self.actor_optim, part(tensors, "optim.actor."))
-        load_optim(self.critic_optim, part(tensors, "optim.critic."))
+        load_optim(self.actor_optim.optimizer, part(tensors, "optim.actor."))
+        load_optim(self.critic_optim.optimizer, part(tensors, "optim.critic."))
         self.updates = updates

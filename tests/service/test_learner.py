@@ -180,3 +180,71 @@ def test_per_weights_scale_the_loss_and_return_td() -> None:
                                                       slots=np.arange(32)))
     assert plain.td_abs is None and ones.td_abs is not None and ones.td_abs.shape == (32,)
     assert ones.loss == pytest.approx(plain.loss) and half.loss == pytest.approx(plain.loss / 2)
+
+
+def test_fused_adam_steps_bit_for_bit_as_torch_adam_and_keeps_its_state_format() -> None:
+    from service.learner.optim import FusedAdam
+
+    def net() -> torch.nn.Module:
+        return torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 2))
+
+    ours, theirs = net(), net()
+    theirs.load_state_dict(ours.state_dict())  # the same start; the init does not matter
+    fused = FusedAdam(ours.parameters(), lr=3e-3)
+    reference = torch.optim.Adam(theirs.parameters(), lr=3e-3, fused=True)
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(6):
+        x = torch.randn(16, 5, generator=gen)
+        fused.minimize(ours(x).pow(2).mean())
+        reference.zero_grad(set_to_none=True)
+        theirs(x).pow(2).mean().backward()
+        reference.step()
+    for a, b in zip(ours.parameters(), theirs.parameters(), strict=True):
+        assert torch.equal(a, b)
+    mine, ref = fused.optimizer.state_dict(), reference.state_dict()
+    assert mine["param_groups"] == ref["param_groups"]
+    for i, state in ref["state"].items():
+        assert list(mine["state"][i]) == list(state)
+        for name, value in state.items():
+            assert mine["state"][i][name].dtype == value.dtype
+            assert torch.equal(mine["state"][i][name], value), (i, name)
+
+
+def test_fused_adam_goes_on_from_a_loaded_state_as_torch_adam_does() -> None:
+    from service.learner.base import load_optim, optim_tensors
+    from service.learner.optim import FusedAdam
+
+    gen = torch.Generator().manual_seed(2)
+    w = torch.nn.Parameter(torch.randn(4, generator=gen))
+    fused = FusedAdam([w], lr=1e-2)
+    for _ in range(3):
+        fused.minimize((w * torch.randn(4, generator=gen)).sum() ** 2)
+    saved, start = optim_tensors("o.", fused.optimizer), w.detach().clone()
+    x = torch.randn(4, generator=gen)
+    fused.minimize((w * x).sum() ** 2)
+    after = w.detach().clone()
+
+    w2 = torch.nn.Parameter(start.clone())
+    again = FusedAdam([w2], lr=1e-2)
+    load_optim(again.optimizer, {k[2:]: v for k, v in saved.items()})
+    again.minimize((w2 * x).sum() ** 2)
+    assert torch.equal(w2.detach(), after)
+
+
+def test_critic_ensemble_members_are_independent_mlps() -> None:
+    from service.learner.ac_networks import CriticEnsemble
+
+    critic = CriticEnsemble(2, 3, 2, (8, 6), torch.Generator().manual_seed(0))
+    gen = torch.Generator().manual_seed(1)
+    obs, act = torch.randn(5, 3, generator=gen), torch.randn(5, 2, generator=gen)
+    q = critic(obs, act)
+    assert q.shape == (2, 5)
+    for k in range(2):
+        z = torch.cat([obs, act], dim=-1)
+        for i, (w, b) in enumerate(zip(critic.weights, critic.biases, strict=True)):
+            z = z @ w[k] + b[k, 0]
+            z = torch.relu(z) if i < len(critic.weights) - 1 else z
+        torch.testing.assert_close(q[k], z.squeeze(-1))
+    torch.testing.assert_close(critic(obs, act, members=1), q[:1])
+    q.sum().backward()
+    assert all(w.grad is not None and w.grad.abs().sum() > 0 for w in critic.weights)
