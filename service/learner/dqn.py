@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from torch import nn
 from torch.nn import functional
 
 from service.config import RunConfig
@@ -31,6 +30,7 @@ from service.learner.base import (
     part,
 )
 from service.learner.networks import QNetwork
+from service.learner.optim import FusedAdam
 from service.replay import Batch
 
 
@@ -52,8 +52,7 @@ class DQNLearner:
                                generator, sigma0)
         self.target.load_state_dict(self.online.state_dict())
         self.target.requires_grad_(False)
-        # fused: one kernel per step instead of a loop over parameters (a quarter faster here)
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr, fused=True)
+        self.optimizer = FusedAdam(self.online.parameters(), config.lr)
         self.greedy = self.online.numpy_greedy()
         self._loss = functional.smooth_l1_loss if config.loss == "huber" else functional.mse_loss
         self.updates = 0
@@ -99,11 +98,7 @@ class DQNLearner:
             per_sample = self._loss(q, target, reduction="none").mean(dim=1)
             loss = (torch.from_numpy(batch.weights) * per_sample).mean()
             td_abs = (q - target).detach().abs().mean(dim=1).numpy()
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if self.config.max_grad_norm is not None:
-            nn.utils.clip_grad_norm_(self.online.parameters(), self.config.max_grad_norm)
-        self.optimizer.step()
+        self.optimizer.minimize(loss, self.config.max_grad_norm)
         self.updates += 1
         return UpdateResult(float(loss.detach()), td_abs)
 
@@ -121,10 +116,10 @@ class DQNLearner:
 
     def tensors(self) -> dict[str, torch.Tensor]:
         return (module_tensors("online.", self.online) | module_tensors("target.", self.target)
-                | optim_tensors("optim.", self.optimizer))
+                | optim_tensors("optim.", self.optimizer.torch_adam))
 
     def load_tensors(self, tensors: dict[str, torch.Tensor], updates: int) -> None:
         self.online.load_state_dict(part(tensors, "online."))
         self.target.load_state_dict(part(tensors, "target."))
-        load_optim(self.optimizer, part(tensors, "optim."))
+        load_optim(self.optimizer.torch_adam, part(tensors, "optim."))
         self.updates = updates

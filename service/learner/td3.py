@@ -111,11 +111,11 @@ class TD3Learner:
 
     def tensors(self) -> dict[str, torch.Tensor]:
         return ({f"online.{k}": v for k, v in self.policy_tensors().items()}
-                | optim_tensors("optim.actor.", self.actor_optim.optimizer)
-                | optim_tensors("optim.critic.", self.critic_optim.optimizer))
+                | optim_tensors("optim.actor.", self.actor_optim.torch_adam)
+                | optim_tensors("optim.critic.", self.critic_optim.torch_adam))
 
     def load_tensors(self, tensors: dict[str, torch.Tensor], updates: int) -> None:
         self.load_policy(part(tensors, "online."))
-        load_optim(self.actor_optim.optimizer, part(tensors, "optim.actor."))
-        load_optim(self.critic_optim.optimizer, part(tensors, "optim.critic."))
+        load_optim(self.actor_optim.torch_adam, part(tensors, "optim.actor."))
+        load_optim(self.critic_optim.torch_adam, part(tensors, "optim.critic."))
         self.updates = updates

@@ -182,11 +182,15 @@ def test_per_weights_scale_the_loss_and_return_td() -> None:
     assert ones.loss == pytest.approx(plain.loss) and half.loss == pytest.approx(plain.loss / 2)
 
 
-def test_fused_adam_steps_bit_for_bit_as_torch_adam_and_keeps_its_state_format() -> None:
+@pytest.mark.parametrize("max_grad_norm", [None, 0.05, 1e6])
+def test_fused_adam_steps_bit_for_bit_as_torch_adam_and_keeps_its_state_format(
+        max_grad_norm: float | None) -> None:
     from service.learner.optim import FusedAdam
 
     def net() -> torch.nn.Module:
-        return torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 2))
+        # the last layer is never used: Adam leaves a parameter without a gradient alone
+        return torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 2),
+                                   torch.nn.Linear(2, 2))
 
     ours, theirs = net(), net()
     theirs.load_state_dict(ours.state_dict())  # the same start; the init does not matter
@@ -195,13 +199,15 @@ def test_fused_adam_steps_bit_for_bit_as_torch_adam_and_keeps_its_state_format()
     gen = torch.Generator().manual_seed(1)
     for _ in range(6):
         x = torch.randn(16, 5, generator=gen)
-        fused.minimize(ours(x).pow(2).mean())
+        fused.minimize(ours[:3](x).pow(2).mean(), max_grad_norm)
         reference.zero_grad(set_to_none=True)
-        theirs(x).pow(2).mean().backward()
+        theirs[:3](x).pow(2).mean().backward()
+        if max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(theirs.parameters(), max_grad_norm)
         reference.step()
     for a, b in zip(ours.parameters(), theirs.parameters(), strict=True):
         assert torch.equal(a, b)
-    mine, ref = fused.optimizer.state_dict(), reference.state_dict()
+    mine, ref = fused.torch_adam.state_dict(), reference.state_dict()
     assert mine["param_groups"] == ref["param_groups"]
     for i, state in ref["state"].items():
         assert list(mine["state"][i]) == list(state)
@@ -219,14 +225,14 @@ def test_fused_adam_goes_on_from_a_loaded_state_as_torch_adam_does() -> None:
     fused = FusedAdam([w], lr=1e-2)
     for _ in range(3):
         fused.minimize((w * torch.randn(4, generator=gen)).sum() ** 2)
-    saved, start = optim_tensors("o.", fused.optimizer), w.detach().clone()
+    saved, start = optim_tensors("o.", fused.torch_adam), w.detach().clone()
     x = torch.randn(4, generator=gen)
     fused.minimize((w * x).sum() ** 2)
     after = w.detach().clone()
 
     w2 = torch.nn.Parameter(start.clone())
     again = FusedAdam([w2], lr=1e-2)
-    load_optim(again.optimizer, {k[2:]: v for k, v in saved.items()})
+    load_optim(again.torch_adam, {k[2:]: v for k, v in saved.items()})
     again.minimize((w2 * x).sum() ** 2)
     assert torch.equal(w2.detach(), after)
 
