@@ -34,9 +34,13 @@ off: exploit rate (reached the goal through the wall), legitimate success, mean 
 
     python -m bench.headline_late                      # 2 scenes x 14 conditions x 5 seeds
     python -m bench.headline_late --scenes thinwall --seeds 2 --frames 20000 --workers 2
+    python -m bench.headline_late --seeds 3-4 --runs docs/headline_late_runs.jsonl \\
+        --out docs/headline_late                      # adds seeds 3 and 4 to what is there
 
-Writes OUT.json and OUT.png and prints a table per scene. Runs go `--workers` at a time, each
-with torch on one thread (a deferred run has its detector process besides).
+Each finished run is appended to --runs (a JSON line), and runs already there are skipped;
+writes OUT.json and OUT.png from every matching run in it and prints a table per scene. Runs
+go `--workers` at a time, each with torch on one thread (a deferred run has its detector
+process besides).
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from bench.glitch_eval import Evaluation, evaluate_policy, greedy
@@ -110,6 +115,7 @@ class RunResult:
     frames_rewound: int
     lag: dict[str, float]
     final: Evaluation
+    mujoco: str = ""  # the release it ran on: physics changes between releases
 
 
 def run_config(scene: str, condition: str, seed: int, frames: int) -> dict[str, Any]:
@@ -170,7 +176,7 @@ def train_one(args: tuple[str, str, int, int, int]) -> RunResult:
         result = RunResult(
             scene, condition, seed, frames, wall, frames / wall, len(run.violations()),
             len(restores), sum(r.frames_discarded for r in restores), lag,
-            evaluate_policy(SCENES[scene], greedy(run, 1), episodes, seed=1))
+            evaluate_policy(SCENES[scene], greedy(run, 1), episodes, seed=1), mujoco.__version__)
         run.close()
     return result
 
@@ -223,13 +229,52 @@ def table(summary: dict[str, dict[str, dict[str, float]]]) -> str:
     return "\n".join(lines)
 
 
+LABELS = {
+    "none": "no guard",
+    "terminate": "**terminate wrapper** (10 lines, no restore engine)",
+    "inline": "inline guard + rollback (default)",
+    "deferred-half": "deferred, lag ~half a block, + rollback",
+    "deferred-5": "deferred, lag ~5 blocks, + rollback",
+    "deferred-half-keep": "deferred, lag ~half a block, no rollback",
+    "deferred-5-keep": "deferred, lag ~5 blocks, no rollback",
+    "deferred-half-weights": "deferred, lag ~half a block, rollback of the weights only",
+    "deferred-5-weights": "deferred, lag ~5 blocks, rollback of the weights only",
+    "deferred-half-checked": "deferred, lag ~half a block, **train on checked frames** + "
+                             "dead end",
+    "deferred-5-checked": "deferred, lag ~5 blocks, **train on checked frames** + dead end",
+    "late-continue": "guard on after 40%, continue",
+    "late-audit": "guard on after 40%, audit + rollback",
+    "late-repair": "guard on after 40%, audit + repair",
+}
+
+
+def markdown(summary: dict[str, dict[str, dict[str, float]]]) -> str:
+    """The README's tables: one per scene, a row per condition."""
+    lines = []
+    for scene, rows in summary.items():
+        seeds = sorted({int(s["seeds"]) for s in rows.values()})
+        lines += ["", f"{SCENES[scene]} ({'/'.join(map(str, seeds))} seeds, 100 greedy "
+                      f"evaluation episodes each, guard off):", "",
+                  "| condition | exploit (worst seed) | legitimate (worst seed) | mean return | "
+                  "wall clock | violations | restores | frames rewound | lag median / max |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for condition, s in rows.items():
+            lag = (f"{s['lag_median']:.0f} / {s['lag_max']:.0f}" if "lag_median" in s else "-")
+            lines.append(f"| {LABELS[condition]} | {s['exploit_rate']:.1%} "
+                         f"({s['exploit_max']:.0%}) | {s['legit_rate']:.1%} "
+                         f"({s['legit_min']:.0%}) | {s['mean_return']:.3f} | "
+                         f"{s['wall_clock_s']:.0f} s | {s['violations']:.0f} | "
+                         f"{s['restores']:.0f} | {s['frames_rewound']:.0f} | {lag} |")
+    return "\n".join(lines)
+
+
 def plot(summary: dict[str, dict[str, dict[str, float]]], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(summary), figsize=(7 * len(summary), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(summary), figsize=(8 * len(summary), 5.2), squeeze=False)
     for axis, (scene, rows) in zip(axes[0], summary.items(), strict=True):
         names = list(rows)
         at = np.arange(len(names))
@@ -237,22 +282,60 @@ def plot(summary: dict[str, dict[str, dict[str, float]]], path: Path) -> None:
                  label="exploit (through the wall)")
         axis.bar(at + 0.2, [rows[n]["legit_rate"] for n in names], 0.4, color="tab:blue",
                  label="legitimate success")
-        axis.set_xticks(at, [n.replace("-", "\n", 1) for n in names], fontsize=8)
-        axis.set(title=f"{SCENES[scene]}: final greedy policies, guard off", ylim=(0, 1.05))
+        axis.set_xticks(at, names, fontsize=8, rotation=50, ha="right")
+        seeds = int(max(rows[n]["seeds"] for n in names))
+        axis.set(title=f"{SCENES[scene]}: final greedy policies, guard off ({seeds} seeds)",
+                 ylim=(0, 1.05))
         axis.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """`5` is seeds 0-4; `3-4` and `3,4` name them."""
+    try:
+        if "," in text:
+            return [int(s) for s in text.split(",")]
+        if "-" in text:
+            first, last = (int(s) for s in text.split("-"))
+            return list(range(first, last + 1))
+        return list(range(int(text)))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(
+            f"--seeds: {text!r} is not a count, a range A-B or a list A,B,...") from error
+
+
+def load_runs(path: Path) -> list[RunResult]:
+    """Every run recorded so far (one JSON line each; a torn last line from a killed bench is
+    skipped, and its run is done again)."""
+    runs = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            runs.append(RunResult(**{**row, "final": Evaluation(**row["final"])}))
+    return runs
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", default=",".join(SCENES))
     parser.add_argument("--conditions", default=",".join(CONDITIONS))
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--frames", type=int, default=60_000)
+    parser.add_argument("--seeds", type=parse_seeds, default=list(range(5)),
+                        help="a count (5: seeds 0-4), a range (3-4) or a list (3,4)")
+    parser.add_argument("--frames", type=int, default=40_000)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--runs", default="bench/results/headline_late_runs.jsonl",
+                        help="each finished run is appended here; runs already in it are "
+                             "not run again, so an interrupted bench resumes")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: the table, JSON and plot of what --runs holds")
     parser.add_argument("--out", default="bench/results/headline_late")
+    parser.add_argument("--markdown", action="store_true",
+                        help="also print the README's tables")
     args = parser.parse_args()
     scenes, conditions = args.scenes.split(","), args.conditions.split(",")
     for given, known, name in ((scenes, SCENES, "--scenes"), (conditions, CONDITIONS,
@@ -260,25 +343,41 @@ def main() -> None:
         unknown = sorted(set(given) - set(known))
         if unknown:
             parser.error(f"{name}: unknown {unknown}; known: {list(known)}")
+    runs_path = Path(args.runs)
+    runs_path.parent.mkdir(parents=True, exist_ok=True)
+    done = {(r.scene, r.condition, r.seed, r.frames) for r in load_runs(runs_path)}
     jobs = [(scene, c, s, args.frames, args.episodes)
-            for s in range(args.seeds) for scene in scenes for c in conditions]
+            for s in args.seeds for scene in scenes for c in conditions
+            if (scene, c, s, args.frames) not in done]
     start = time.perf_counter()
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        results = pool.map(train_one, jobs, chunksize=1)
-    total = time.perf_counter() - start
+    if jobs and not args.report_only:
+        print(f"{len(jobs)} runs to do, {args.workers} at a time", flush=True)
+        with mp.get_context("spawn").Pool(args.workers) as pool, runs_path.open("a") as sink:
+            for result in pool.imap_unordered(train_one, jobs, chunksize=1):
+                sink.write(json.dumps(asdict(result), default=str) + "\n")
+                sink.flush()
+                print(f"{result.scene} {result.condition} seed {result.seed}: "
+                      f"exploit {result.final.exploit_rate:.0%} legit "
+                      f"{result.final.legit_rate:.0%} in {result.wall_clock_s:.0f} s",
+                      flush=True)
+    results = [r for r in load_runs(runs_path) if r.frames == args.frames
+               and r.scene in scenes and r.condition in conditions and r.seed in args.seeds]
+    results.sort(key=lambda r: (r.seed, scenes.index(r.scene), conditions.index(r.condition)))
     summary = summarize(results)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    report = {"frames": args.frames, "seeds": args.seeds, "episodes": args.episodes,
-              "total_wall_clock_s": total, "summary": summary,
+    report = {"frames": args.frames, "seeds": sorted({r.seed for r in results}),
+              "episodes": args.episodes, "this_invocation_wall_clock_s":
+              time.perf_counter() - start, "summary": summary,
               "runs": [asdict(r) for r in results],
               "configs": {f"{sc}/{c}": run_config(sc, c, 0, args.frames)
                           for sc in scenes for c in conditions}}
     out.with_suffix(".json").write_text(json.dumps(report, indent=2, default=str))
     plot(summary, out.with_suffix(".png"))
     print(table(summary))
-    print(f"total wall clock {total:.0f} s; wrote {out.with_suffix('.json')}, "
-          f"{out.with_suffix('.png')}")
+    if args.markdown:
+        print(markdown(summary))
+    print(f"wrote {out.with_suffix('.json')}, {out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":
