@@ -52,13 +52,21 @@ HP: dict[str, dict[str, Any]] = {
 }
 
 
+def mujoco_version() -> str:
+    import mujoco
+
+    return str(mujoco.__version__)
+
+
 def _threads() -> None:
     import torch
 
     torch.set_num_threads(1)
 
 
-def ours_config(algo: str, env_id: str, seed: int, capacity: int) -> Any:
+def ours_config(algo: str, env_id: str, seed: int, capacity: int, guard: bool = False) -> Any:
+    """simguard's run with the same hyperparameters; `guard`: the guard on with rollback (the
+    default on_violation), to see what false alarms cost learning."""
     from service import RunConfig
 
     hp = HP[algo]
@@ -66,7 +74,7 @@ def ours_config(algo: str, env_id: str, seed: int, capacity: int) -> Any:
               "target_noise": hp["target_noise"], "noise_clip": hp["noise_clip"]}
              if algo == "td3" else {})
     block = 1_000
-    return RunConfig(env_id=env_id, seed=seed, algo=algo, guard=False, lr=hp["lr"],
+    return RunConfig(env_id=env_id, seed=seed, algo=algo, guard=guard, lr=hp["lr"],
                      batch_size=hp["batch_size"], tau=hp["tau"], gamma=hp["gamma"],
                      learning_starts=hp["learning_starts"], hidden_sizes=hp["hidden"],
                      replay_capacity=max(2 * block, -(-capacity // block) * block),
@@ -93,13 +101,13 @@ def sb3_model(algo: str, env_id: str, seed: int, capacity: int) -> Any:
                **common)
 
 
-def evaluate(env_id: str, policy: Any) -> list[float]:
-    """Returns of EVAL_EPISODES deterministic episodes, env seeds EVAL_SEED + i."""
+def evaluate(env_id: str, policy: Any, episodes: int = EVAL_EPISODES) -> list[float]:
+    """Returns of `episodes` episodes of `policy`, env seeds EVAL_SEED + i."""
     import gymnasium as gym
 
     env = gym.make(env_id)
     out = []
-    for i in range(EVAL_EPISODES):
+    for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + i)
         total, done = 0.0, False
         while not done:
@@ -123,18 +131,21 @@ def one_run(impl: str, algo: str, env_id: str, seed: int, frames: int) -> dict[s
         from service import Run
 
         with tempfile.TemporaryDirectory() as d:
-            run = Run.create(ours_config(algo, env_id, seed, frames), d)
+            run = Run.create(ours_config(algo, env_id, seed, frames,
+                                         guard=impl == "ours-guarded"), d)
             t0 = time.perf_counter()
             run.step(frames)
             seconds = time.perf_counter() - t0
             learner, gens = run.learner, run.gens
             returns = evaluate(env_id, lambda o: learner.to_env(
                 learner.act(np.asarray(o, np.float32), 0, gens.explore, explore=False)))
+            guard = {"violations": len(run.violations()), "restores": len(run.restores())}
             run.close()
     return {"impl": impl, "algo": algo, "env": env_id, "seed": seed, "frames": frames,
             "train_seconds": seconds, "fps": frames / seconds,
             "eval_mean": float(np.mean(returns)), "eval_returns": returns,
-            "load_avg": os.getloadavg()}
+            "load_avg": os.getloadavg(), "mujoco": mujoco_version(),
+            **(guard if impl == "ours-guarded" else {})}
 
 
 def _done() -> set[tuple[str, str, str, int, int]]:
@@ -170,11 +181,12 @@ def report(_args: argparse.Namespace) -> None:
         groups.setdefault((r["env"], r["algo"], r["frames"]), {}).setdefault(
             r["impl"], []).append(r)
     out = []
-    print(f"{'env':<16}{'algo':<6}{'frames':>8}  {'impl':<6}{'seeds':>6}{'eval mean':>11}"
+    print(f"{'env':<16}{'algo':<6}{'frames':>8}  {'impl':<13}{'seeds':>6}{'eval mean':>11}"
           f"{'min':>9}{'max':>9}{'fps':>8}  verdict")
     for (env, algo, frames), by in sorted(groups.items()):
         sb3_means = [r["eval_mean"] for r in by.get("sb3", [])]
-        for impl in ("ours", "sb3"):
+        ours_means = [r["eval_mean"] for r in by.get("ours", [])]
+        for impl in ("ours", "ours-guarded", "sb3"):
             rs = by.get(impl, [])
             if not rs:
                 continue
@@ -183,13 +195,19 @@ def report(_args: argparse.Namespace) -> None:
             if impl == "ours" and sb3_means:
                 verdict = ("within/above SB3's spread" if statistics.mean(means) >= min(sb3_means)
                            else "below SB3's spread")
+            if impl == "ours-guarded" and ours_means:
+                verdict = ("within/above unguarded spread"
+                           if statistics.mean(means) >= min(ours_means)
+                           else "below unguarded spread")
+                verdict += (f" ({sum(r['violations'] for r in rs)} violations, "
+                            f"{sum(r['restores'] for r in rs)} restores)")
             row = {"env": env, "algo": algo, "frames": frames, "impl": impl,
                    "seeds": [r["seed"] for r in rs], "eval_means": means,
                    "mean": statistics.mean(means), "min": min(means), "max": max(means),
                    "fps": statistics.mean(r["fps"] for r in rs),
                    "load_avg": [r["load_avg"] for r in rs], "verdict": verdict}
             out.append(row)
-            print(f"{env:<16}{algo:<6}{frames:>8}  {impl:<6}{len(rs):>6}{row['mean']:>11.1f}"
+            print(f"{env:<16}{algo:<6}{frames:>8}  {impl:<13}{len(rs):>6}{row['mean']:>11.1f}"
                   f"{row['min']:>9.1f}{row['max']:>9.1f}{row['fps']:>8.1f}  {verdict}")
     REPORT.write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {REPORT.relative_to(ROOT)}")
@@ -243,7 +261,8 @@ def main() -> None:
     q = sub.add_parser("quality")
     q.add_argument("--envs", nargs="+", default=["Hopper-v5"])
     q.add_argument("--algos", nargs="+", default=["sac", "td3"], choices=sorted(HP))
-    q.add_argument("--impls", nargs="+", default=["ours", "sb3"], choices=["ours", "sb3"])
+    q.add_argument("--impls", nargs="+", default=["ours", "sb3"],
+                   choices=["ours", "ours-guarded", "sb3"])
     q.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     q.add_argument("--frames", type=int, default=50_000)
     q.add_argument("--jobs", type=int, default=3)
