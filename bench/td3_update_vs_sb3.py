@@ -1,0 +1,145 @@
+"""simguard's TD3 update against Stable-Baselines3's TD3.train, numerically: both start from
+the same weights (SB3's, copied into ours), see the same batches and take one update each per
+batch; after each, the largest absolute difference of every network's weights is printed.
+
+    python bench/td3_update_vs_sb3.py [--updates 6] [--env HalfCheetah-v5]
+
+Target policy smoothing is off on both sides (target_noise 0): its noise comes from different
+generators (SB3 draws from torch's global one), and with it on the two could not meet. Two
+rows per update: simguard's critic loss as it is (0.5 * sum over the critics of the MSE, as
+SB3's SAC has it) and the same loss times 2 (SB3's TD3 has no 0.5). Under Adam a constant
+factor on the loss changes a step only where a gradient is as small as eps (1e-8): the second
+row shows whether anything else differs. Needs the `bench` extra (stable-baselines3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+OBS_NOISE = 0.1
+
+
+def linears(seq: torch.nn.Module) -> list[torch.nn.Linear]:
+    return [m for m in seq.modules() if isinstance(m, torch.nn.Linear)]
+
+
+def copy_sb3_weights(ours: Any, sb: Any) -> None:
+    """Ours := SB3's (actor, critics, and both targets)."""
+    with torch.no_grad():
+        for mine, theirs in ((ours.actor, sb.actor.mu), (ours.actor_target, sb.actor_target.mu)):
+            for a, b in zip(mine.layers, linears(theirs), strict=True):
+                a.weight.copy_(b.weight)
+                a.bias.copy_(b.bias)
+        for mine, theirs in ((ours.critic, sb.critic), (ours.critic_target, sb.critic_target)):
+            for k, q in enumerate(theirs.q_networks):
+                for layer, b in enumerate(linears(q)):
+                    mine.weights[layer][k].copy_(b.weight.t())
+                    mine.biases[layer][k, 0].copy_(b.bias)
+
+
+def differences(ours: Any, sb: Any) -> dict[str, float]:
+    """Largest |ours - SB3's| over each network's weights and biases."""
+    def actor(mine: Any, theirs: Any) -> float:
+        return max(max(float((a.weight - b.weight).abs().max()),
+                       float((a.bias - b.bias).abs().max()))
+                   for a, b in zip(mine.layers, linears(theirs), strict=True))
+
+    def critic(mine: Any, theirs: Any) -> float:
+        return max(max(float((mine.weights[layer][k] - b.weight.t()).abs().max()),
+                       float((mine.biases[layer][k, 0] - b.bias).abs().max()))
+                   for k, q in enumerate(theirs.q_networks)
+                   for layer, b in enumerate(linears(q)))
+
+    with torch.no_grad():
+        return {"actor": actor(ours.actor, sb.actor.mu),
+                "actor_target": actor(ours.actor_target, sb.actor_target.mu),
+                "critic": critic(ours.critic, sb.critic),
+                "critic_target": critic(ours.critic_target, sb.critic_target)}
+
+
+def compare(env_id: str, updates: int, loss_factor: float, seed: int) -> list[dict[str, float]]:
+    import gymnasium as gym
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+    import service.learner.td3 as td3_module
+    from service import RunConfig
+    from service.learner import ActionCodec, make_learner
+    from service.learner.actor_critic import critic_loss
+    from service.replay import Batch
+
+    torch.set_num_threads(1)
+    env = gym.make(env_id)
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    hp: dict[str, Any] = dict(batch_size=256, tau=0.005, gamma=0.99, policy_delay=2)
+    sb = TD3("MlpPolicy", env, learning_rate=1e-3, learning_starts=0, target_policy_noise=0.0,
+             target_noise_clip=0.5, device="cpu", seed=seed,
+             policy_kwargs={"net_arch": [400, 300]}, **hp)
+    sb._setup_learn(updates, None)
+    config = RunConfig(env_id=env_id, seed=seed, algo="td3", lr=1e-3, learning_starts=0,
+                       hidden_sizes=(400, 300), target_noise=0.0, noise_clip=0.5, **hp)
+    codec = ActionCodec.for_space(env.action_space, config.action_bins)
+
+    def scaled_loss(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None) -> Any:
+        loss, td_abs = critic_loss(q, y, weights)
+        return loss_factor * loss, td_abs
+
+    original = td3_module.critic_loss
+    td3_module.critic_loss = scaled_loss
+    try:
+        ours = make_learner(config, obs_dim, codec, torch.Generator().manual_seed(seed))
+        copy_sb3_weights(ours, sb)
+        rng = np.random.default_rng(seed)
+        rows = []
+        for _ in range(updates):
+            obs = rng.standard_normal((256, obs_dim)).astype(np.float32)
+            next_obs = obs + OBS_NOISE * rng.standard_normal((256, obs_dim)).astype(np.float32)
+            batch = Batch(obs, rng.uniform(-1, 1, (256, act_dim)).astype(np.float32),
+                          rng.standard_normal(256).astype(np.float32), next_obs,
+                          rng.random(256) < 0.05)
+            samples = ReplayBufferSamples(
+                torch.from_numpy(batch.obs), torch.from_numpy(batch.action),
+                torch.from_numpy(batch.next_obs),
+                torch.from_numpy(batch.terminated.astype(np.float32)).unsqueeze(1),
+                torch.from_numpy(batch.reward).unsqueeze(1))
+            sb.replay_buffer.sample = lambda n, env=None, s=samples: s  # type: ignore[method-assign]
+            sb.train(gradient_steps=1, batch_size=256)
+            ours.update(batch)
+            rows.append(differences(ours, sb))
+        return rows
+    finally:
+        td3_module.critic_loss = original
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--env", default="HalfCheetah-v5")
+    parser.add_argument("--updates", type=int, default=6)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    report = {}
+    print(f"{'critic loss':<22} {'update':>6} {'actor':>10} {'critic':>10} "
+          f"{'actor_tgt':>10} {'critic_tgt':>10}")
+    for name, factor in (("simguard's (0.5 sum)", 1.0), ("x2 (SB3's TD3: sum)", 2.0)):
+        rows = compare(args.env, args.updates, factor, args.seed)
+        report[name] = rows
+        for i, r in enumerate(rows, 1):
+            print(f"{name:<22} {i:>6} {r['actor']:>10.2e} {r['critic']:>10.2e} "
+                  f"{r['actor_target']:>10.2e} {r['critic_target']:>10.2e}")
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
