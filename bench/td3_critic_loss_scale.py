@@ -1,0 +1,52 @@
+"""Does TD3's halved critic loss explain simguard's HalfCheetah gap to SB3? One run of
+bench/mujoco_learners.py's `one ours td3 ENV SEED FRAMES`, with simguard's critic loss doubled
+to SB3's TD3 sum (bench/td3_update_vs_sb3.py shows that factor is the one difference of the
+update), a JSON line appended to OUT.
+
+    python bench/td3_critic_loss_scale.py docs/td3_critic_loss_sum_runs.jsonl 0 \
+        [--env HalfCheetah-v5] [--frames 50000]
+
+The loss is swapped in this process only (the learner reads `critic_loss` from its module);
+nothing in service/ changes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("seed", type=int)
+    parser.add_argument("--env", default="HalfCheetah-v5")
+    parser.add_argument("--frames", type=int, default=50_000)
+    args = parser.parse_args()
+
+    import service.learner.td3 as td3_module
+    from bench.mujoco_learners import one_run
+    from service.learner.actor_critic import critic_loss
+
+    def summed(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None) -> Any:
+        loss, td_abs = critic_loss(q, y, weights)
+        return 2.0 * loss, td_abs
+
+    td3_module.critic_loss = summed
+    row = {**one_run("ours", "td3", args.env, args.seed, args.frames), "critic_loss": "sum"}
+    with args.out.open("a") as f:
+        f.write(json.dumps(row) + "\n")
+    print(json.dumps({k: v for k, v in row.items() if k != "eval_returns"}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
