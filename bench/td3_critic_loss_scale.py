@@ -6,8 +6,8 @@ update), a JSON line appended to OUT.
     python bench/td3_critic_loss_scale.py docs/td3_critic_loss_sum_runs.jsonl 0 \
         [--env HalfCheetah-v5] [--frames 50000]
 
-The loss is swapped in this process only (the learner reads `critic_loss` from its module);
-nothing in service/ changes.
+The loss is swapped in this process only (`td3_critic_loss_times`); nothing in service/
+changes.
 """
 
 from __future__ import annotations
@@ -16,10 +16,6 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
-
-import numpy as np
-import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -33,16 +29,11 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=50_000)
     args = parser.parse_args()
 
-    import service.learner.td3 as td3_module
     from bench.mujoco_learners import one_run
-    from service.learner.actor_critic import critic_loss
+    from bench.td3_update_vs_sb3 import td3_critic_loss_times
 
-    def summed(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None) -> Any:
-        loss, td_abs = critic_loss(q, y, weights)
-        return 2.0 * loss, td_abs
-
-    td3_module.critic_loss = summed
-    row = {**one_run("ours", "td3", args.env, args.seed, args.frames), "critic_loss": "sum"}
+    with td3_critic_loss_times(2.0):
+        row = {**one_run("ours", "td3", args.env, args.seed, args.frames), "critic_loss": "sum"}
     with args.out.open("a") as f:
         f.write(json.dumps(row) + "\n")
     print(json.dumps({k: v for k, v in row.items() if k != "eval_returns"}), flush=True)

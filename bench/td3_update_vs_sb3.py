@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +29,24 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 OBS_NOISE = 0.1
+
+
+@contextmanager
+def td3_critic_loss_times(factor: float) -> Iterator[None]:
+    """TD3's critic loss times `factor` in this process while the block runs (the learner
+    reads `critic_loss` from its module at each update); service/ itself is not changed."""
+    import service.learner.td3 as td3_module
+    from service.learner.actor_critic import critic_loss
+
+    def scaled(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None) -> Any:
+        loss, td_abs = critic_loss(q, y, weights)
+        return factor * loss, td_abs
+
+    td3_module.critic_loss = scaled
+    try:
+        yield
+    finally:
+        td3_module.critic_loss = critic_loss
 
 
 def linears(seq: torch.nn.Module) -> list[torch.nn.Linear]:
@@ -72,53 +92,47 @@ def compare(env_id: str, updates: int, loss_factor: float, seed: int) -> list[di
     from stable_baselines3 import TD3
     from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-    import service.learner.td3 as td3_module
+    from bench.mujoco_learners import HP
     from service import RunConfig
     from service.learner import ActionCodec, make_learner
-    from service.learner.actor_critic import critic_loss
     from service.replay import Batch
 
     torch.set_num_threads(1)
+    hp = HP["td3"]
+    n = hp["batch_size"]
     env = gym.make(env_id)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    hp: dict[str, Any] = dict(batch_size=256, tau=0.005, gamma=0.99, policy_delay=2)
-    sb = TD3("MlpPolicy", env, learning_rate=1e-3, learning_starts=0, target_policy_noise=0.0,
-             target_noise_clip=0.5, device="cpu", seed=seed,
-             policy_kwargs={"net_arch": [400, 300]}, **hp)
+    sb = TD3("MlpPolicy", env, learning_rate=hp["lr"], batch_size=n, tau=hp["tau"],
+             gamma=hp["gamma"], policy_delay=hp["policy_delay"], learning_starts=0,
+             target_policy_noise=0.0, target_noise_clip=hp["noise_clip"], device="cpu",
+             seed=seed, policy_kwargs={"net_arch": list(hp["hidden"])})
     sb._setup_learn(updates, None)
-    config = RunConfig(env_id=env_id, seed=seed, algo="td3", lr=1e-3, learning_starts=0,
-                       hidden_sizes=(400, 300), target_noise=0.0, noise_clip=0.5, **hp)
+    config = RunConfig(env_id=env_id, seed=seed, algo="td3", lr=hp["lr"], batch_size=n,
+                       tau=hp["tau"], gamma=hp["gamma"], policy_delay=hp["policy_delay"],
+                       learning_starts=0, hidden_sizes=hp["hidden"], target_noise=0.0,
+                       noise_clip=hp["noise_clip"])
     codec = ActionCodec.for_space(env.action_space, config.action_bins)
-
-    def scaled_loss(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None) -> Any:
-        loss, td_abs = critic_loss(q, y, weights)
-        return loss_factor * loss, td_abs
-
-    original = td3_module.critic_loss
-    td3_module.critic_loss = scaled_loss
-    try:
+    with td3_critic_loss_times(loss_factor):
         ours = make_learner(config, obs_dim, codec, torch.Generator().manual_seed(seed))
         copy_sb3_weights(ours, sb)
         rng = np.random.default_rng(seed)
         rows = []
         for _ in range(updates):
-            obs = rng.standard_normal((256, obs_dim)).astype(np.float32)
-            next_obs = obs + OBS_NOISE * rng.standard_normal((256, obs_dim)).astype(np.float32)
-            batch = Batch(obs, rng.uniform(-1, 1, (256, act_dim)).astype(np.float32),
-                          rng.standard_normal(256).astype(np.float32), next_obs,
-                          rng.random(256) < 0.05)
+            obs = rng.standard_normal((n, obs_dim)).astype(np.float32)
+            next_obs = obs + OBS_NOISE * rng.standard_normal((n, obs_dim)).astype(np.float32)
+            batch = Batch(obs, rng.uniform(-1, 1, (n, act_dim)).astype(np.float32),
+                          rng.standard_normal(n).astype(np.float32), next_obs,
+                          rng.random(n) < 0.05)
             samples = ReplayBufferSamples(
                 torch.from_numpy(batch.obs), torch.from_numpy(batch.action),
                 torch.from_numpy(batch.next_obs),
                 torch.from_numpy(batch.terminated.astype(np.float32)).unsqueeze(1),
                 torch.from_numpy(batch.reward).unsqueeze(1))
-            sb.replay_buffer.sample = lambda n, env=None, s=samples: s  # type: ignore[method-assign]
-            sb.train(gradient_steps=1, batch_size=256)
+            sb.replay_buffer.sample = lambda _n, env=None, s=samples: s  # type: ignore[method-assign]
+            sb.train(gradient_steps=1, batch_size=n)
             ours.update(batch)
             rows.append(differences(ours, sb))
         return rows
-    finally:
-        td3_module.critic_loss = original
 
 
 def main() -> None:
