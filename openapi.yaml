@@ -1769,6 +1769,12 @@ components:
           - type: 'null'
           title: Max Grad Norm
           default: 10.0
+        reward_scale:
+          type: number
+          exclusiveMaximum: 1000000.0
+          exclusiveMinimum: 0.0
+          title: Reward Scale
+          default: 1.0
         action_bins:
           type: integer
           maximum: 255.0
@@ -2377,6 +2383,12 @@ components:
           - type: 'null'
           title: Max Grad Norm
           default: 10.0
+        reward_scale:
+          type: number
+          exclusiveMaximum: 1000000.0
+          exclusiveMinimum: 0.0
+          title: Reward Scale
+          default: 1.0
         action_bins:
           type: integer
           maximum: 255.0

@@ -65,6 +65,11 @@ class RunConfig(BaseModel):
     epsilon_end: float = Field(default=0.05, ge=0.0, le=1.0)
     epsilon_decay_frames: int = Field(default=10_000, ge=1)
     max_grad_norm: float | None = Field(default=10.0, gt=0.0)
+    # every learner: its update regresses onto reward_scale * r (the replay memory, the
+    # records and the reported returns keep the env's reward). Large per-step rewards (e.g.
+    # HumanoidStandup's ~30 a step, Q ~ 3,000 at gamma 0.99) leave a Huber loss in its linear
+    # part, where it learns the values at lr per step.
+    reward_scale: float = Field(default=1.0, gt=0.0, lt=1e6)
     action_bins: int = Field(default=5, ge=2, le=255)
     # the DQN family: factorised Gaussian noisy layers (Fortunato et al. 2018) in the Q-network
     noisy: bool = False

@@ -64,6 +64,12 @@ class Learner(Protocol):
     def load_policy(self, tensors: dict[str, torch.Tensor]) -> None: ...
 
 
+def scaled_reward(batch: Batch, scale: float) -> torch.Tensor:
+    """The batch's rewards times the run's reward_scale (untouched at 1, bit for bit)."""
+    reward = torch.from_numpy(batch.reward)
+    return reward if scale == 1.0 else reward * scale
+
+
 def module_tensors(prefix: str, module: torch.nn.Module) -> dict[str, torch.Tensor]:
     return {f"{prefix}{k}": v.detach().clone() for k, v in module.state_dict().items()}
 

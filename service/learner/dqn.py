@@ -28,6 +28,7 @@ from service.learner.base import (
     module_tensors,
     optim_tensors,
     part,
+    scaled_reward,
 )
 from service.learner.networks import QNetwork
 from service.learner.optim import FusedAdam
@@ -79,7 +80,7 @@ class DQNLearner:
         obs = torch.from_numpy(batch.obs)
         next_obs = torch.from_numpy(batch.next_obs)
         action = torch.from_numpy(batch.action).unsqueeze(-1)
-        reward = torch.from_numpy(batch.reward)
+        reward = scaled_reward(batch, self.config.reward_scale)
         not_done = 1.0 - torch.from_numpy(batch.terminated).float()
         with torch.no_grad():
             q_next = self.target(next_obs)

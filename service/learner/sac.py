@@ -27,6 +27,7 @@ from service.learner.base import (
     module_tensors,
     optim_tensors,
     part,
+    scaled_reward,
 )
 from service.learner.optim import FusedAdam
 from service.replay import Batch
@@ -79,7 +80,7 @@ class SACLearner:
     def update(self, batch: Batch) -> UpdateResult:
         obs, next_obs = torch.from_numpy(batch.obs), torch.from_numpy(batch.next_obs)
         action = torch.from_numpy(batch.action)
-        reward = torch.from_numpy(batch.reward)
+        reward = scaled_reward(batch, self.config.reward_scale)
         not_done = 1.0 - torch.from_numpy(batch.terminated).float()
         gen, cfg = self.generator, self.config
 

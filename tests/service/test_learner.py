@@ -254,3 +254,23 @@ def test_critic_ensemble_members_are_independent_mlps() -> None:
     torch.testing.assert_close(critic(obs, act, members=1), q[:1])
     q.sum().backward()
     assert all(w.grad is not None and w.grad.abs().sum() > 0 for w in critic.weights)
+
+
+@pytest.mark.parametrize("algo", ["dueling_dqn", "sac", "td3"])
+def test_reward_scale_trains_as_on_rewards_scaled_in_the_batch(algo: str) -> None:
+    """reward_scale=0.25 on a batch is the same update as rewards x 0.25 at scale 1 (0.25 is
+    exact in binary), and it changes the update against unscaled rewards."""
+    def make(scale: float) -> DQNLearner | SACLearner | TD3Learner:
+        return (make_learner(algo=algo, reward_scale=scale) if algo == "dueling_dqn"
+                else make_ac(algo, reward_scale=scale))
+
+    batch = fixed_batch() if algo == "dueling_dqn" else float_batch()
+    quarter = batch._replace(reward=(batch.reward * np.float32(0.25)).astype(np.float32))
+    scaled, by_hand, plain = make(0.25), make(1.0), make(1.0)
+    for _ in range(3):
+        scaled.update(batch)
+        by_hand.update(quarter)
+        plain.update(batch)
+    a, b, c = scaled.policy_tensors(), by_hand.policy_tensors(), plain.policy_tensors()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
