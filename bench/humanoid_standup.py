@@ -34,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 ENV = "HumanoidStandup-v5"
+MAX_EXACT_EPISODES = 20
 
 
 def config(frames: int, bins: int, guard: bool, seed: int, reward_scale: float) -> Any:
@@ -53,8 +54,9 @@ def paired_sign_flip_p(trained: list[float], random: list[float]) -> float:
     least the observed one. No distribution assumed, no random draws."""
     diffs = np.asarray(trained) - np.asarray(random)
     n = len(diffs)
-    if n > 20:
-        raise ValueError(f"episodes: exact enumeration of 2^{n} assignments is too many")
+    if not 1 <= n <= MAX_EXACT_EPISODES:
+        raise ValueError(f"episodes: the exact test enumerates 2^n assignments, n must lie in "
+                         f"[1, {MAX_EXACT_EPISODES}], got {n}")
     signs = ((np.arange(2 ** n)[:, None] >> np.arange(n)) & 1) * 2 - 1
     return float(((signs * np.abs(diffs)).mean(axis=1) >= diffs.mean() - 1e-9).mean())
 
@@ -72,6 +74,9 @@ def main() -> None:
     args = p.parse_args()
     if not 0 < args.restore_at < args.frames:
         p.error(f"--restore-at must lie inside the run (0, {args.frames}), got {args.restore_at}")
+    if not 1 <= args.episodes <= MAX_EXACT_EPISODES:
+        p.error(f"--episodes must lie in [1, {MAX_EXACT_EPISODES}] (the exact paired test "
+                f"enumerates 2^episodes assignments), got {args.episodes}")
 
     import gymnasium as gym
 
@@ -79,8 +84,8 @@ def main() -> None:
     from service import Run
 
     with tempfile.TemporaryDirectory() as data_dir:
-        run = Run.create(config(args.frames, args.bins, not args.no_guard, args.seed,
-                                       args.reward_scale), data_dir)
+        cfg = config(args.frames, args.bins, not args.no_guard, args.seed, args.reward_scale)
+        run = Run.create(cfg, data_dir)
         start = time.perf_counter()
         run.step(args.frames)
         train_seconds = time.perf_counter() - start
