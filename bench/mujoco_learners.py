@@ -11,10 +11,12 @@ Speed: `python bench/mujoco_learners.py speed --segments 3 --segment-frames 1000
 alternating segments (ours, SB3, ours, SB3, ...) after learning has started, one process, so
 load on the machine hits both alike: frames per second of wall time, and of this process's CPU
 time (on a shared machine the wall figure moves with the others' load, the CPU one much less);
-written into docs/learners_mujoco_speed.json.
+written into docs/learners_mujoco_speed.json (`--threads 2`: both sides on two torch threads,
+docs/learners_mujoco_speed_2threads.json).
 
-Both sides: one torch thread, CPU, the guard off (SB3 has none), no storage shortcut for ours
-(a checkpoint and a block every `block_size` frames, fsynced). The replay capacity equals the
+Both sides: the same torch thread count (one unless `--threads`), CPU, the guard off (SB3 has
+none), no storage shortcut for ours (a checkpoint and a block every `block_size` frames,
+fsynced). The replay capacity equals the
 frames trained (nothing is evicted, so it behaves as rl-zoo's 1e6).
 """
 
@@ -58,10 +60,10 @@ def mujoco_version() -> str:
     return str(mujoco.__version__)
 
 
-def _threads() -> None:
+def _threads(n: int = 1) -> None:
     import torch
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(n)
 
 
 def ours_config(algo: str, env_id: str, seed: int, capacity: int, guard: bool = False) -> Any:
@@ -215,8 +217,10 @@ def report(_args: argparse.Namespace) -> None:
 
 def speed(args: argparse.Namespace) -> None:
     """Alternating segments after learning starts: both learners first fill learning_starts
-    frames (untimed), then each segment times `segment_frames` training frames."""
-    _threads()
+    frames (untimed), then each segment times `segment_frames` training frames. Both sides
+    run `--threads` torch threads (1: simguard's default; torch's own default is one per
+    core, which is what SB3 gets unless told otherwise)."""
+    _threads(args.threads)
     from service import Run
 
     results: dict[str, dict[str, list[float]]] = {}
@@ -225,7 +229,8 @@ def speed(args: argparse.Namespace) -> None:
         warm = HP[algo]["learning_starts"] + 200
         capacity = warm + args.segments * args.segment_frames + 1_000
         with tempfile.TemporaryDirectory() as d:
-            run = Run.create(ours_config(algo, args.env, 0, capacity), d)
+            run = Run.create(ours_config(algo, args.env, 0, capacity), d,
+                             torch_threads=args.threads)
             run.step(warm)
             model = sb3_model(algo, args.env, 0, capacity)
             model.learn(warm)
@@ -241,7 +246,7 @@ def speed(args: argparse.Namespace) -> None:
                 r["sb3_cpu"].append(n / (time.process_time() - c0))
             run.close()
     out = {"env": args.env, "segment_frames": args.segment_frames, "segments": args.segments,
-           "load_avg": os.getloadavg(), "algos": {}}
+           "torch_threads": args.threads, "load_avg": os.getloadavg(), "algos": {}}
     print(f"{'algo':<6}{'ours fps':>10}{'sb3 fps':>10}{'ratio':>8}{'ours cpu':>10}"
           f"{'sb3 cpu':>10}{'ratio':>8}   (medians; fps of wall time, then of CPU time; "
           f"load {out['load_avg']})")
@@ -251,8 +256,10 @@ def speed(args: argparse.Namespace) -> None:
         out["algos"][algo] = {**r, "ours_median": o, "sb3_median": s, "ratio": o / s,
                               "ours_cpu_median": oc, "sb3_cpu_median": sc, "cpu_ratio": oc / sc}
         print(f"{algo:<6}{o:>10.1f}{s:>10.1f}{o / s:>8.2f}{oc:>10.1f}{sc:>10.1f}{oc / sc:>8.2f}")
-    SPEED.write_text(json.dumps(out, indent=1) + "\n")
-    print(f"wrote {SPEED.relative_to(ROOT)}")
+    path = SPEED if args.threads == 1 else SPEED.with_name(
+        f"{SPEED.stem}_{args.threads}threads{SPEED.suffix}")
+    path.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"wrote {path.relative_to(ROOT)}")
 
 
 def main() -> None:
@@ -272,6 +279,7 @@ def main() -> None:
     s.add_argument("--algos", nargs="+", default=["sac", "td3"], choices=sorted(HP))
     s.add_argument("--segments", type=int, default=3)
     s.add_argument("--segment-frames", type=int, default=1_000)
+    s.add_argument("--threads", type=int, default=1)
     o = sub.add_parser("one")
     o.add_argument("impl")
     o.add_argument("algo")
