@@ -76,7 +76,7 @@ class TD3Learner:
         cfg = self.config
         obs, next_obs = torch.from_numpy(batch.obs), torch.from_numpy(batch.next_obs)
         action = torch.from_numpy(batch.action)
-        reward = scaled_reward(batch, self.config.reward_scale)
+        reward = scaled_reward(batch, cfg.reward_scale)
         not_done = 1.0 - torch.from_numpy(batch.terminated).float()
         self.updates += 1
         with torch.no_grad():
