@@ -8,8 +8,9 @@ thrusters, free-joint motors, height fields, SDF, flex, every actuator type, ...
 
 Every model here was checked in a subprocess to compile with ``mujoco.MjModel.from_xml_path``
 and step 200 random-action steps (feature scenes: 3000) with raw MuJoCo 4.0.1 without warnings
-or NaN; ``python -m bench.robots.probe`` re-checks them. A package that is not installed is
-skipped silently, so importing this module never fails.
+or NaN, and again with 4.2.0 (dm-control 1.0.54, gymnasium-robotics 1.4.2, metaworld 3.1.2,
+myosuite 3.0.0, myo-sim 0.2.3); ``python -m bench.robots.probe`` re-checks them. A package
+that is not installed is skipped silently, so importing this module never fails.
 
 Models left out on purpose (and why):
 
