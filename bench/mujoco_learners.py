@@ -16,8 +16,8 @@ docs/learners_mujoco_speed_2threads.json).
 
 Both sides: the same torch thread count (one unless `--threads`), CPU, the guard off (SB3 has
 none), no storage shortcut for ours (a checkpoint and a block every `block_size` frames,
-fsynced). The replay capacity equals the
-frames trained (nothing is evicted, so it behaves as rl-zoo's 1e6).
+fsynced). The replay capacity equals the frames trained (nothing is evicted, so it behaves as
+rl-zoo's 1e6).
 """
 
 from __future__ import annotations
