@@ -23,7 +23,6 @@ import json
 import os
 import statistics
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -134,23 +133,16 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
     simguard Run, one of SB3's model (both after learning starts, as bench/mujoco_learners.py
     speed), a block of updates of a separate simguard learner, and the replay of its recorded
     products. Medians over the rounds, in ms a frame (one update a frame), and each round's."""
-    from bench.mujoco_learners import HP, ours_config, sb3_model
-    from service import Run
+    from bench.mujoco_learners import HP, past_learning_starts
 
     per = int(HP[algo].get("policy_delay", 1))
     learner, batches = _learner_and_batches(algo, env_id, 64)
     for b in batches:  # past Adam's first steps
         learner.update(b)
     products = record_products(lambda: [learner.update(b) for b in batches[:per]])
-    warm = HP[algo]["learning_starts"] + 200
-    capacity = warm + segments * segment_frames + 1_000
     times: dict[str, list[float]] = {"products_ms": [], "update_ms": [], "ours_frame_ms": [],
                                      "sb3_frame_ms": []}
-    with tempfile.TemporaryDirectory() as d:
-        run = Run.create(ours_config(algo, env_id, 0, capacity), d, torch_threads=threads)
-        run.step(warm)
-        model = sb3_model(algo, env_id, 0, capacity)
-        model.learn(warm)
+    with past_learning_starts(algo, env_id, threads, segments * segment_frames) as (run, model):
         for _ in range(segments):
             t0 = time.perf_counter()
             run.step(segment_frames)
@@ -163,7 +155,6 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
                 learner.update(b)
             times["update_ms"].append((time.perf_counter() - t0) / len(batches) * 1e3)
             times["products_ms"].append(sum(time_product(p) for p in products) / per * 1e3)
-        run.close()
     return {"products_per_update": len(products) / per,
             "gflop_per_update": sum(p.flops for p in products) / per / 1e9,
             **{k: statistics.median(v) for k, v in times.items()},
@@ -184,7 +175,7 @@ def main() -> None:
     p.add_argument("--env", default="Hopper-v5")
     p.add_argument("--algos", nargs="+", default=["sac", "td3"], choices=["sac", "td3"])
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--segments", type=int, default=4)
+    p.add_argument("--segments", type=int, default=6)
     p.add_argument("--segment-frames", type=int, default=400)
     args = p.parse_args()
     import torch

@@ -30,6 +30,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -215,25 +217,37 @@ def report(_args: argparse.Namespace) -> None:
     print(f"wrote {REPORT.relative_to(ROOT)}")
 
 
+@contextmanager
+def past_learning_starts(algo: str, env_id: str, threads: int, frames: int
+                         ) -> Iterator[tuple[Any, Any]]:
+    """A simguard Run and SB3's model, seed 0, each past learning_starts (the fill untimed),
+    with replay room for `frames` more: what the speed segments alternate between."""
+    from service import Run
+
+    warm = HP[algo]["learning_starts"] + 200
+    capacity = warm + frames + 1_000
+    with tempfile.TemporaryDirectory() as d:
+        run = Run.create(ours_config(algo, env_id, 0, capacity), d, torch_threads=threads)
+        try:
+            run.step(warm)
+            model = sb3_model(algo, env_id, 0, capacity)
+            model.learn(warm)
+            yield run, model
+        finally:
+            run.close()
+
+
 def speed(args: argparse.Namespace) -> None:
     """Alternating segments after learning starts: both learners first fill learning_starts
     frames (untimed), then each segment times `segment_frames` training frames. Both sides
     run `--threads` torch threads (1: simguard's default; torch's own default is one per
     core, which is what SB3 gets unless told otherwise)."""
     _threads(args.threads)
-    from service import Run
-
     results: dict[str, dict[str, list[float]]] = {}
     for algo in args.algos:
         results[algo] = {"ours": [], "sb3": [], "ours_cpu": [], "sb3_cpu": []}
-        warm = HP[algo]["learning_starts"] + 200
-        capacity = warm + args.segments * args.segment_frames + 1_000
-        with tempfile.TemporaryDirectory() as d:
-            run = Run.create(ours_config(algo, args.env, 0, capacity), d,
-                             torch_threads=args.threads)
-            run.step(warm)
-            model = sb3_model(algo, args.env, 0, capacity)
-            model.learn(warm)
+        with past_learning_starts(algo, args.env, args.threads,
+                                  args.segments * args.segment_frames) as (run, model):
             n, r = args.segment_frames, results[algo]
             for _ in range(args.segments):
                 t0, c0 = time.perf_counter(), time.process_time()
@@ -244,7 +258,6 @@ def speed(args: argparse.Namespace) -> None:
                 model.learn(n, reset_num_timesteps=False)
                 r["sb3"].append(n / (time.perf_counter() - t0))
                 r["sb3_cpu"].append(n / (time.process_time() - c0))
-            run.close()
     out = {"env": args.env, "segment_frames": args.segment_frames, "segments": args.segments,
            "torch_threads": args.threads, "load_avg": os.getloadavg(), "algos": {}}
     print(f"{'algo':<6}{'ours fps':>10}{'sb3 fps':>10}{'ratio':>8}{'ours cpu':>10}"
