@@ -11,9 +11,11 @@ mm/addmm/bmm/baddbmm that `policy_delay` updates of simguard's learner dispatch 
 strides, scalars; TorchDispatchMode, so autograd's backward products are included), then in
 each of `--segments` rounds times a segment of a simguard Run and one of SB3's model after
 learning starts (bench/mujoco_learners.py's configs, rl-zoo's hyperparameters), a block of the
-learner's updates, and each recorded product replayed alone with perf_counter (best of a few
-rounds, hot caches: the products' time inside an update is at least this, so the ceiling is
-an upper bound). Writes docs/learners_mujoco_floor.json (`_{n}threads` appended for n > 1).
+learner's updates (the native one where service/learner/native builds, as the Run's), the same
+block of its Python update (`native_update=False`), and each recorded product replayed alone
+with perf_counter (best of a few rounds, hot caches: the products' time inside an update is at
+least this, so the ceiling is an upper bound). Writes docs/learners_mujoco_floor.json
+(`_{n}threads` appended for n > 1).
 """
 
 from __future__ import annotations
@@ -102,7 +104,8 @@ def time_product(product: Product, rounds: int = 3, calls: int = 30) -> float:
     return best
 
 
-def _learner_and_batches(algo: str, env_id: str, n_batches: int) -> tuple[Any, list[Any]]:
+def _learner_and_batches(algo: str, env_id: str, n_batches: int, native_update: bool = True
+                         ) -> tuple[Any, list[Any]]:
     import gymnasium as gym
     import torch
 
@@ -115,7 +118,8 @@ def _learner_and_batches(algo: str, env_id: str, n_batches: int) -> tuple[Any, l
     obs_dim = int(np.prod(env.observation_space.shape))
     codec = ActionCodec.for_space(env.action_space, config.action_bins)
     env.close()
-    learner = make_learner(config, obs_dim, codec, torch.Generator().manual_seed(0))
+    learner = make_learner(config, obs_dim, codec, torch.Generator().manual_seed(0),
+                           native_update=native_update)
     rng = np.random.default_rng(0)
     batch_size = config.batch_size
     batches = [Batch(rng.standard_normal((batch_size, obs_dim)).astype(np.float32),
@@ -137,11 +141,13 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
 
     per = int(HP[algo].get("policy_delay", 1))
     learner, batches = _learner_and_batches(algo, env_id, 64)
+    python, _ = _learner_and_batches(algo, env_id, 64, native_update=False)
     for b in batches:  # past Adam's first steps
         learner.update(b)
+        python.update(b)
     products = record_products(lambda: [learner.update(b) for b in batches[:per]])
-    times: dict[str, list[float]] = {"products_ms": [], "update_ms": [], "ours_frame_ms": [],
-                                     "sb3_frame_ms": []}
+    times: dict[str, list[float]] = {"products_ms": [], "update_ms": [], "python_update_ms": [],
+                                     "ours_frame_ms": [], "sb3_frame_ms": []}
     with past_learning_starts(algo, env_id, threads, segments * segment_frames) as (run, model):
         for _ in range(segments):
             t0 = time.perf_counter()
@@ -154,8 +160,13 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
             for b in batches:
                 learner.update(b)
             times["update_ms"].append((time.perf_counter() - t0) / len(batches) * 1e3)
+            t0 = time.perf_counter()
+            for b in batches:
+                python.update(b)
+            times["python_update_ms"].append((time.perf_counter() - t0) / len(batches) * 1e3)
             times["products_ms"].append(sum(time_product(p) for p in products) / per * 1e3)
-    return {"products_per_update": len(products) / per,
+    return {"update_backend": learner.backend.name,
+            "products_per_update": len(products) / per,
             "gflop_per_update": sum(p.flops for p in products) / per / 1e9,
             **{k: statistics.median(v) for k, v in times.items()},
             "rounds": times}
@@ -182,15 +193,16 @@ def main() -> None:
 
     torch.set_num_threads(args.threads)
     out: dict[str, Any] = {"env": args.env, "torch_threads": args.threads, "algos": {}}
-    print(f"{'algo':<5}{'products':>9}{'GFLOP':>7}{'prod ms':>9}{'update':>8}{'outside':>8}"
-          f"{'ours fr':>8}{'sb3 fr':>8}{'ratio':>7}{'ceiling':>8}   (ms; {args.threads} "
-          f"torch thread(s), {args.env})")
+    print(f"{'algo':<5}{'products':>9}{'GFLOP':>7}{'prod ms':>9}{'update':>8}{'python':>8}"
+          f"{'outside':>8}{'ours fr':>8}{'sb3 fr':>8}{'ratio':>7}{'ceiling':>8}"
+          f"   (ms; {args.threads} torch thread(s), {args.env})")
     for algo in args.algos:
         row = measure(algo, args.env, args.threads, args.segments, args.segment_frames)
         row |= ceiling(row)
         out["algos"][algo] = row
         print(f"{algo:<5}{row['products_per_update']:>9.1f}{row['gflop_per_update']:>7.2f}"
               f"{row['products_ms']:>9.2f}{row['update_ms']:>8.2f}"
+              f"{row['python_update_ms']:>8.2f}"
               f"{row['outside_update_ms']:>8.2f}{row['ours_frame_ms']:>8.2f}"
               f"{row['sb3_frame_ms']:>8.2f}{row['ratio']:>7.2f}{row['ceiling']:>8.2f}")
     out["load_avg"] = os.getloadavg()

@@ -244,6 +244,7 @@ def speed(args: argparse.Namespace) -> None:
     core, which is what SB3 gets unless told otherwise)."""
     _threads(args.threads)
     results: dict[str, dict[str, list[float]]] = {}
+    backends: dict[str, str] = {}  # simguard's update: native or python (service/learner/native)
     for algo in args.algos:
         results[algo] = {"ours": [], "sb3": [], "ours_cpu": [], "sb3_cpu": []}
         with past_learning_starts(algo, args.env, args.threads,
@@ -258,6 +259,7 @@ def speed(args: argparse.Namespace) -> None:
                 model.learn(n, reset_num_timesteps=False)
                 r["sb3"].append(n / (time.perf_counter() - t0))
                 r["sb3_cpu"].append(n / (time.process_time() - c0))
+            backends[algo] = run.learner.backend.name
     out = {"env": args.env, "segment_frames": args.segment_frames, "segments": args.segments,
            "torch_threads": args.threads, "load_avg": os.getloadavg(), "algos": {}}
     print(f"{'algo':<6}{'ours fps':>10}{'sb3 fps':>10}{'ratio':>8}{'ours cpu':>10}"
@@ -266,7 +268,8 @@ def speed(args: argparse.Namespace) -> None:
     for algo, r in results.items():
         o, s = statistics.median(r["ours"]), statistics.median(r["sb3"])
         oc, sc = statistics.median(r["ours_cpu"]), statistics.median(r["sb3_cpu"])
-        out["algos"][algo] = {**r, "ours_median": o, "sb3_median": s, "ratio": o / s,
+        out["algos"][algo] = {**r, "ours_update": backends[algo], "ours_median": o,
+                              "sb3_median": s, "ratio": o / s,
                               "ours_cpu_median": oc, "sb3_cpu_median": sc, "cpu_ratio": oc / sc}
         print(f"{algo:<6}{o:>10.1f}{s:>10.1f}{o / s:>8.2f}{oc:>10.1f}{sc:>10.1f}{oc / sc:>8.2f}")
     path = SPEED if args.threads == 1 else SPEED.with_name(

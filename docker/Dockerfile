@@ -20,11 +20,14 @@ COPY service ./service
 # EXTRAS=cluster (compose's cluster profile) adds the Ray executor and the PostgreSQL store
 ARG EXTRAS=""
 RUN pip install ".${EXTRAS:+[$EXTRAS]}"
-# The guard's C hot path (detectors/native), built here against the installed MuJoCo so that
-# the daemon's non-root user never compiles; the compiler leaves the image again.
-RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
-    && python -m detectors.native \
-    && apt-get purge -y gcc libc6-dev && apt-get autoremove -y && rm -rf /var/lib/apt/lists/*
+# The guard's C hot path (detectors/native) and SAC's and TD3's native update
+# (service/learner/native), built here against the installed MuJoCo and torch so that the
+# daemon's non-root user never compiles; the compilers leave the image again.
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends gcc g++ libc6-dev ninja-build \
+    && python -m detectors.native && python -m service.learner.native \
+    && apt-get purge -y gcc g++ libc6-dev ninja-build && apt-get autoremove -y \
+    && rm -rf /var/lib/apt/lists/*
 
 USER simguard
 VOLUME ["/data"]

@@ -16,11 +16,13 @@ from service.learner.td3 import TD3Learner
 
 
 def make_learner(config: RunConfig, obs_dim: int, codec: ActionCodec,
-                 generator: torch.Generator) -> Learner:
+                 generator: torch.Generator, native_update: bool = True) -> Learner:
+    """`native_update=False`: SAC and TD3 run their Python update even where the native one
+    builds (service/learner/native)."""
     if config.algo == "sac":
-        return SACLearner(config, obs_dim, codec, generator)
+        return SACLearner(config, obs_dim, codec, generator, native_update)
     if config.algo == "td3":
-        return TD3Learner(config, obs_dim, codec, generator)
+        return TD3Learner(config, obs_dim, codec, generator, native_update)
     return DQNLearner(config, obs_dim, codec, generator)
 
 

@@ -11,7 +11,9 @@ from numpy.typing import NDArray
 
 from service.config import RunConfig
 from service.errors import InvalidValue
+from service.learner.ac_networks import CriticEnsemble
 from service.learner.actions import ActionCodec, env_action_map
+from service.learner.optim import FusedAdam
 
 
 def box_bounds(config: RunConfig, codec: ActionCodec
@@ -52,3 +54,27 @@ def critic_loss(q: torch.Tensor, y: torch.Tensor, weights: np.ndarray | None
         return 0.5 * err.pow(2).mean(dim=1).sum(), None
     w = torch.from_numpy(weights)
     return 0.5 * (err.pow(2) * w).mean(dim=1).sum(), err.detach().abs().mean(dim=0).numpy()
+
+
+class NativeCritics:
+    """What the native update (service/learner/native) needs of the twin critics: their
+    stacked layers and their targets', gradient buffers of the same shapes (it writes each
+    member's gradients into its slice), and the optimizer's parameters with the buffers and
+    Adam's moments in the optimizer's order. The buffers are this object's; the rest is read
+    from the networks and the optimizer at each call, since loading a checkpoint replaces the
+    moments."""
+
+    def __init__(self, critic: CriticEnsemble, target: CriticEnsemble,
+                 optim: FusedAdam) -> None:
+        self.critic, self.target, self.optim = critic, target, optim
+        self.weight_grads = [torch.zeros_like(w) for w in critic.weights]
+        self.bias_grads = [torch.zeros_like(b) for b in critic.biases]
+        by_param = dict(zip(map(id, [*critic.weights, *critic.biases]),
+                            [*self.weight_grads, *self.bias_grads], strict=True))
+        self.ordered_grads = [by_param[id(p)] for p in optim.params]
+
+    def args(self) -> tuple[object, ...]:
+        """cw, cb, cwt, cbt, gw, gb, critic_params, critic_grads, m, v, s (update.cpp)."""
+        return (list(self.critic.weights), list(self.critic.biases),
+                list(self.target.weights), list(self.target.biases), self.weight_grads,
+                self.bias_grads, self.optim.params, self.ordered_grads, *self.optim.moments())

@@ -40,6 +40,11 @@ class FusedAdam:
         return ([r["exp_avg"] for r in rows], [r["exp_avg_sq"] for r in rows],
                 [r["step"] for r in rows])
 
+    def moments(self) -> tuple[list[torch.Tensor], list[torch.Tensor], list[torch.Tensor]]:
+        """(exp_avg, exp_avg_sq, step) of every parameter, for a caller that applies the fused
+        kernel itself (service/learner/native)."""
+        return self._state(self.params)
+
     def minimize(self, loss: torch.Tensor, max_grad_norm: float | None = None) -> None:
         """One Adam step on the gradient of `loss` with respect to this optimizer's
         parameters (clipped to `max_grad_norm` first, if given). A parameter the loss does not

@@ -7,20 +7,25 @@
 3. the actor minimises alpha log pi(a|s) - min_k Q_k(s, a) (critic weights frozen for it);
 4. the target critics move tau towards the critics.
 
-Every noise draw comes from the run's torch generator (a checkpoint holds its state).
+Every noise draw comes from the run's torch generator (a checkpoint holds its state). The update
+runs in C++ where service/learner/native builds (`backend` says which runs;
+`native_update=False` forces this file's Python update, the reference the native one is
+tested against).
 """
 
 from __future__ import annotations
 
 import math
+from types import ModuleType
 
 import numpy as np
 import torch
 
 from service.config import RunConfig
+from service.learner import native
 from service.learner.ac_networks import CriticEnsemble, GaussianActor
 from service.learner.actions import ActionCodec
-from service.learner.actor_critic import BoxActions, critic_loss, polyak
+from service.learner.actor_critic import BoxActions, NativeCritics, critic_loss, polyak
 from service.learner.base import (
     UpdateResult,
     load_optim,
@@ -37,7 +42,7 @@ class SACLearner:
     action_dtype = np.float32
 
     def __init__(self, config: RunConfig, obs_dim: int, codec: ActionCodec,
-                 generator: torch.Generator) -> None:
+                 generator: torch.Generator, native_update: bool = True) -> None:
         self.config = config
         self.box = BoxActions(config, codec)
         self.action_dims = n = codec.dims
@@ -59,6 +64,8 @@ class SACLearner:
         self.alpha_optim = FusedAdam([self.log_alpha], lr)
         self.policy = self.actor.numpy_policy()
         self.updates = 0
+        self.backend = native.Backend(native_update)
+        self._native_critics = NativeCritics(self.critic, self.critic_target, self.critic_optim)
 
     def epsilon(self, step: int) -> float:
         return 0.0
@@ -83,6 +90,10 @@ class SACLearner:
         reward = scaled_reward(batch, self.config.reward_scale)
         not_done = 1.0 - torch.from_numpy(batch.terminated).float()
         gen, cfg = self.generator, self.config
+        module = self.backend.module()
+        if module is not None:
+            return self._native_update(module, obs, action, next_obs, reward, not_done,
+                                       batch.weights)
 
         pi, log_pi = self.actor.sample(obs, gen)
         alpha = self.log_alpha.detach().exp()
@@ -106,6 +117,25 @@ class SACLearner:
         polyak(self.critic_target, self.critic, cfg.tau)
         self.updates += 1
         return UpdateResult(float(q_loss.detach()), td_abs)
+
+    def _native_update(self, module: ModuleType, obs: torch.Tensor, action: torch.Tensor,
+                       next_obs: torch.Tensor, reward: torch.Tensor, not_done: torch.Tensor,
+                       weights: np.ndarray | None) -> UpdateResult:
+        cfg = self.config
+        # actor.sample's two draws, in the Python update's order
+        noise = torch.randn(action.shape, generator=self.generator)
+        next_noise = torch.randn(action.shape, generator=self.generator)
+        # a fixed entropy coefficient has no Adam state (as in the Python update)
+        alpha_moments = self.alpha_optim.moments() if self.auto_entropy else ([], [], [])
+        loss, td_abs = module.sac_update(
+            obs, action, next_obs, reward, not_done, noise, next_noise,
+            None if weights is None else torch.from_numpy(weights), self.actor_optim.params,
+            self.log_alpha.data, self.auto_entropy, self.target_entropy,
+            *self._native_critics.args(), *self.actor_optim.moments(),
+            *alpha_moments, cfg.gamma, cfg.tau,
+            float(self.actor_optim.torch_adam.param_groups[0]["lr"]))
+        self.updates += 1
+        return UpdateResult(loss, None if td_abs is None else td_abs.numpy())
 
     # --- state ------------------------------------------------------------------------------
 

@@ -6,18 +6,23 @@
    target critics move tau towards theirs.
 
 Acting: clip(mu(s) + N(0, action_noise), -1, 1) with the exploration generator; the noise of
-the update comes from the run's torch generator.
+the update comes from the run's torch generator. The update runs in C++ where
+service/learner/native builds (`backend` says which runs; `native_update=False` forces
+this file's Python update, the reference the native one is tested against).
 """
 
 from __future__ import annotations
+
+from types import ModuleType
 
 import numpy as np
 import torch
 
 from service.config import RunConfig
+from service.learner import native
 from service.learner.ac_networks import CriticEnsemble, DeterministicActor
 from service.learner.actions import ActionCodec
-from service.learner.actor_critic import BoxActions, critic_loss, polyak
+from service.learner.actor_critic import BoxActions, NativeCritics, critic_loss, polyak
 from service.learner.base import (
     UpdateResult,
     load_optim,
@@ -34,7 +39,7 @@ class TD3Learner:
     action_dtype = np.float32
 
     def __init__(self, config: RunConfig, obs_dim: int, codec: ActionCodec,
-                 generator: torch.Generator) -> None:
+                 generator: torch.Generator, native_update: bool = True) -> None:
         self.config = config
         self.box = BoxActions(config, codec)
         self.action_dims = n = codec.dims
@@ -52,6 +57,8 @@ class TD3Learner:
         self.critic_optim = FusedAdam(self.critic.parameters(), config.lr)
         self.policy = self.actor.numpy_policy()
         self.updates = 0
+        self.backend = native.Backend(native_update)
+        self._native_critics = NativeCritics(self.critic, self.critic_target, self.critic_optim)
 
     def epsilon(self, step: int) -> float:
         return 0.0
@@ -82,6 +89,11 @@ class TD3Learner:
         with torch.no_grad():
             noise = torch.randn(action.shape, generator=self.generator) * cfg.target_noise
             noise = noise.clamp(-cfg.noise_clip, cfg.noise_clip)
+        module = self.backend.module()
+        if module is not None:
+            return self._native_update(module, obs, action, next_obs, reward, not_done,
+                                       noise, batch.weights)
+        with torch.no_grad():
             next_action = (self.actor_target(next_obs) + noise).clamp(-1.0, 1.0)
             next_q = self.critic_target(next_obs, next_action).min(dim=0).values
             y = reward + cfg.gamma * not_done * next_q
@@ -94,6 +106,19 @@ class TD3Learner:
             polyak(self.critic_target, self.critic, cfg.tau)
             polyak(self.actor_target, self.actor, cfg.tau)
         return UpdateResult(float(q_loss.detach()), td_abs)
+
+    def _native_update(self, module: ModuleType, obs: torch.Tensor, action: torch.Tensor,
+                       next_obs: torch.Tensor, reward: torch.Tensor, not_done: torch.Tensor,
+                       noise: torch.Tensor, weights: np.ndarray | None) -> UpdateResult:
+        cfg = self.config
+        actor_step = self.updates % cfg.policy_delay == 0
+        loss, td_abs = module.td3_update(
+            obs, action, next_obs, reward, not_done, noise,
+            None if weights is None else torch.from_numpy(weights),
+            self.actor_optim.params, list(self.actor_target.parameters()),
+            *self._native_critics.args(), *self.actor_optim.moments(), actor_step, cfg.gamma,
+            cfg.tau, float(self.actor_optim.torch_adam.param_groups[0]["lr"]))
+        return UpdateResult(loss, None if td_abs is None else td_abs.numpy())
 
     # --- state ------------------------------------------------------------------------------
 
