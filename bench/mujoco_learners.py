@@ -5,7 +5,10 @@ Quality: `python bench/mujoco_learners.py quality --envs Hopper-v5 --seeds 0 1 2
 --jobs 3` trains each (implementation, algo, env, seed) in its own process (`--jobs` at once),
 evaluates 10 deterministic episodes at the end, and appends one JSON line per run to
 docs/learners_mujoco_runs.jsonl (a run already there is skipped, so an interrupted bench
-resumes). `report` prints the table and writes docs/learners_mujoco.json.
+resumes). `report` prints the table and writes docs/learners_mujoco.json. simguard's rows
+record which update ran (`update`: service/learner/native's, or the Python one; rows without
+the field predate the native update and ran Python); report shows native ones as
+`ours-native`, and a rerun of a seed with the other update is a new run.
 
 Speed: `python bench/mujoco_learners.py speed --segments 3 --segment-frames 1000` times short
 alternating segments (ours, SB3, ours, SB3, ...) after learning has started, one process, so
@@ -144,25 +147,38 @@ def one_run(impl: str, algo: str, env_id: str, seed: int, frames: int) -> dict[s
             returns = evaluate(env_id, lambda o: learner.to_env(
                 learner.act(np.asarray(o, np.float32), 0, gens.explore, explore=False)))
             guard = {"violations": len(run.violations()), "restores": len(run.restores())}
+            update = learner.backend.name
             run.close()
     return {"impl": impl, "algo": algo, "env": env_id, "seed": seed, "frames": frames,
             "train_seconds": seconds, "fps": frames / seconds,
             "eval_mean": float(np.mean(returns)), "eval_returns": returns,
             "load_avg": os.getloadavg(), "mujoco": mujoco_version(),
-            **(guard if impl == "ours-guarded" else {})}
+            **(guard if impl == "ours-guarded" else {}),
+            **({} if impl == "sb3" else {"update": update})}
+
+
+def _label(impl: str, update: str) -> str:
+    """simguard's rows by the update they ran: `ours` (Python, every run before the native
+    one existed) or `ours-native` (service/learner/native)."""
+    return impl if impl == "sb3" or update == "python" else f"{impl}-{update}"
 
 
 def _done() -> set[tuple[str, str, str, int, int]]:
     if not RUNS.exists():
         return set()
     rows = [json.loads(line) for line in RUNS.read_text().splitlines() if line.strip()]
-    return {(r["impl"], r["algo"], r["env"], r["seed"], r["frames"]) for r in rows}
+    return {(_label(r["impl"], r.get("update", "python")), r["algo"], r["env"], r["seed"],
+             r["frames"]) for r in rows}
 
 
 def quality(args: argparse.Namespace) -> None:
     todo = [(impl, algo, env, seed, args.frames) for env in args.envs for algo in args.algos
             for seed in args.seeds for impl in args.impls]
-    todo = [t for t in todo if t not in _done()]
+    from service.learner import native
+
+    update = "python" if isinstance(native.load(), str) else "native"
+    done = _done()
+    todo = [t for t in todo if (_label(t[0], update), *t[1:]) not in done]
     running: list[subprocess.Popen[bytes]] = []
     while todo or running:
         while todo and len(running) < args.jobs:
@@ -183,23 +199,23 @@ def report(_args: argparse.Namespace) -> None:
     groups: dict[tuple[str, str, int], dict[str, list[dict[str, Any]]]] = {}
     for r in rows:
         groups.setdefault((r["env"], r["algo"], r["frames"]), {}).setdefault(
-            r["impl"], []).append(r)
+            _label(r["impl"], r.get("update", "python")), []).append(r)
     out = []
     print(f"{'env':<16}{'algo':<6}{'frames':>8}  {'impl':<13}{'seeds':>6}{'eval mean':>11}"
           f"{'min':>9}{'max':>9}{'fps':>8}  verdict")
     for (env, algo, frames), by in sorted(groups.items()):
         sb3_means = [r["eval_mean"] for r in by.get("sb3", [])]
         ours_means = [r["eval_mean"] for r in by.get("ours", [])]
-        for impl in ("ours", "ours-guarded", "sb3"):
+        for impl in ("ours", "ours-native", "ours-guarded", "ours-guarded-native", "sb3"):
             rs = by.get(impl, [])
             if not rs:
                 continue
             means = [r["eval_mean"] for r in rs]
             verdict = ""
-            if impl == "ours" and sb3_means:
+            if impl in ("ours", "ours-native") and sb3_means:
                 verdict = ("within/above SB3's spread" if statistics.mean(means) >= min(sb3_means)
                            else "below SB3's spread")
-            if impl == "ours-guarded" and ours_means:
+            if impl.startswith("ours-guarded") and ours_means:
                 verdict = ("within/above unguarded spread"
                            if statistics.mean(means) >= min(ours_means)
                            else "below unguarded spread")

@@ -96,3 +96,13 @@ def test_without_a_compiler_the_reason_is_given_and_python_runs(
     python, _ = pair("td3")
     python.update(batches(1, weighted=False)[0])
     assert python.backend.name == "python" and python.backend.reason == "native_update=False"
+
+
+@needs_native
+def test_a_build_in_the_cache_needs_no_compiler(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert native.built_path().exists()
+    monkeypatch.setenv("PATH", "")
+    monkeypatch.delenv("CXX", raising=False)
+    found = native.load.__wrapped__()
+    assert not isinstance(found, str), found
+    assert callable(found.td3_update) and callable(found.sac_update)

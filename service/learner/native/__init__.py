@@ -69,10 +69,9 @@ def _build(name: str, target: Path) -> ModuleType:
     with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
         module = cpp_extension.load(name, [str(_SOURCE)], extra_cflags=["-O2"],
                                     build_directory=scratch, verbose=False)
-        built = Path(module.__file__ or "")
-        # atomic: another process never loads half a file
-        shutil.copy2(built, target.with_suffix(".tmp"))
-        os.replace(target.with_suffix(".tmp"), target)
+        # the build is on target's file system: the rename is atomic, so another process
+        # never loads half a file (a loaded module keeps its inode)
+        os.replace(Path(module.__file__ or ""), target)
     return module
 
 
