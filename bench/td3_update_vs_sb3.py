@@ -1,4 +1,5 @@
-"""simguard's TD3 update against Stable-Baselines3's TD3.train, numerically: both start from
+"""simguard's TD3 update (the Python one, which the native one equals to float rounding) against
+Stable-Baselines3's TD3.train, numerically: both start from
 the same weights (SB3's, copied into ours), see the same batches and take one update each per
 batch; after each, the largest absolute difference of every network's weights is printed.
 
@@ -34,7 +35,10 @@ OBS_NOISE = 0.1
 @contextmanager
 def td3_critic_loss_times(factor: float) -> Iterator[None]:
     """TD3's critic loss times `factor` in this process while the block runs (the learner
-    reads `critic_loss` from its module at each update); service/ itself is not changed."""
+    reads `critic_loss` from its module at each update); service/ itself is not changed. The
+    factor goes into the Python update, so learners made in the block run it (the native
+    update, service/learner/native, is that update to float rounding)."""
+    import service.learner.native as native_module
     import service.learner.td3 as td3_module
     from service.learner.actor_critic import critic_loss
 
@@ -42,11 +46,14 @@ def td3_critic_loss_times(factor: float) -> Iterator[None]:
         loss, td_abs = critic_loss(q, y, weights)
         return factor * loss, td_abs
 
+    load = native_module.load
     td3_module.critic_loss = scaled
+    native_module.load = lambda: "td3_critic_loss_times: the loss is scaled in the Python update"
     try:
         yield
     finally:
         td3_module.critic_loss = critic_loss
+        native_module.load = load
 
 
 def linears(seq: torch.nn.Module) -> list[torch.nn.Linear]:
