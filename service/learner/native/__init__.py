@@ -95,6 +95,8 @@ def load() -> ModuleType | str:
                 reason = f"{missing} to build service/learner/native/update.cpp"
                 log.warning("SAC and TD3 run their Python update: %s", reason)
                 return reason
+            log.info("building SAC's and TD3's native update into %s (once per machine, "
+                     "about a minute; training waits for it)", target)
             module = _build(name, target)
     except (OSError, RuntimeError, ImportError) as exc:
         reason = f"native learner update unavailable: {exc}"
