@@ -3,6 +3,8 @@ reference: the same losses, |TD| errors and every checkpoint tensor, to float ro
 
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -84,6 +86,18 @@ def test_a_restored_native_learner_goes_on_bit_for_bit(algo: str) -> None:
     for batch in data[3:]:
         assert twin.update(batch) == fast.update(batch)
     assert all(torch.equal(v, twin.tensors()[k]) for k, v in fast.tensors().items())
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_a_learner_copies_after_it_resolved_its_update(algo: str) -> None:
+    _, fast = pair(algo)
+    data = batches(4, weighted=False)
+    fast.update(data[0])
+    twin = copy.deepcopy(fast)
+    assert twin.backend.name == "pending"  # a module does not copy: resolved again
+    for batch in data[1:]:
+        assert twin.update(batch) == fast.update(batch)
+    assert twin.backend.name == fast.backend.name
 
 
 def test_without_a_compiler_the_reason_is_given_and_python_runs(

@@ -127,6 +127,17 @@ class Backend:
                 self._module = found
         return self._module
 
+    def __getstate__(self) -> dict[str, bool]:
+        """A copy (deepcopy, pickle) resolves again at its first update: a module does not
+        copy, and the cached load() makes that free."""
+        return {"native": self._wanted}
+
+    def __setstate__(self, state: dict[str, bool]) -> None:
+        self._wanted = state["native"]
+        self._resolved = not self._wanted
+        self._module = None
+        self._reason = "" if self._wanted else "native_update=False"
+
     @property
     def name(self) -> str:
         """"native", "python", or "pending" before the first update."""
