@@ -135,8 +135,9 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
             segment_frames: int) -> dict[str, Any]:
     """Per round, one after the other so that the host's load hits each alike: a segment of a
     simguard Run, one of SB3's model (both after learning starts, as bench/mujoco_learners.py
-    speed), a block of updates of a separate simguard learner, and the replay of its recorded
-    products. Medians over the rounds, in ms a frame (one update a frame), and each round's."""
+    speed), a block of updates of a separate simguard learner, the same block of its Python
+    update, and the replay of its recorded products. Medians over the rounds, in ms a frame
+    (one update a frame), and each round's."""
     from bench.mujoco_learners import HP, past_learning_starts
 
     per = int(HP[algo].get("policy_delay", 1))

@@ -81,29 +81,31 @@ def built_path() -> Path:
     return cache_dir() / f"simguard_learner_update_{_key()}{suffix}"
 
 
-@functools.cache
-def load() -> ModuleType | str:
-    """The extension (`td3_update`, `sac_update`), or why there is none."""
-    target = built_path()
+def _load(target: Path) -> ModuleType | str:
     name = target.name.split(".")[0]
     try:
         if target.exists():  # a built one needs no compiler (a container's, say)
-            module = _import(name, target)
-        else:
-            missing = _missing_tool()
-            if missing is not None:
-                reason = f"{missing} to build service/learner/native/update.cpp"
-                log.warning("SAC and TD3 run their Python update: %s", reason)
-                return reason
-            log.info("building SAC's and TD3's native update into %s (once per machine, "
-                     "about a minute; training waits for it)", target)
-            module = _build(name, target)
+            return _import(name, target)
+        missing = _missing_tool()
+        if missing is not None:
+            return f"{missing} to build service/learner/native/update.cpp"
+        log.info("building SAC's and TD3's native update into %s (once per machine, about a "
+                 "minute; training waits for it)", target)
+        return _build(name, target)
     except (OSError, RuntimeError, ImportError) as exc:
-        reason = f"native learner update unavailable: {exc}"
-        log.warning("SAC and TD3 run their Python update: %s", reason)
-        return reason
-    log.info("SAC and TD3 run their native update (%s)", target)
-    return module
+        return f"native learner update unavailable: {exc}"
+
+
+@functools.cache
+def load() -> ModuleType | str:
+    """The extension (`td3_update`, `sac_update`), or why there is none (logged once)."""
+    target = built_path()
+    found = _load(target)
+    if isinstance(found, str):
+        log.warning("SAC and TD3 run their Python update: %s", found)
+    else:
+        log.info("SAC and TD3 run their native update (%s)", target)
+    return found
 
 
 class Backend:
@@ -127,16 +129,10 @@ class Backend:
                 self._module = found
         return self._module
 
-    def __getstate__(self) -> dict[str, bool]:
+    def __reduce__(self) -> tuple[type[Backend], tuple[bool]]:
         """A copy (deepcopy, pickle) resolves again at its first update: a module does not
         copy, and the cached load() makes that free."""
-        return {"native": self._wanted}
-
-    def __setstate__(self, state: dict[str, bool]) -> None:
-        self._wanted = state["native"]
-        self._resolved = not self._wanted
-        self._module = None
-        self._reason = "" if self._wanted else "native_update=False"
+        return (Backend, (self._wanted,))
 
     @property
     def name(self) -> str:
