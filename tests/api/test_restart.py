@@ -5,7 +5,6 @@ checkpoint and stop cleanly, and resume at the next start)."""
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import sqlite3
@@ -26,11 +25,12 @@ def _checkpoints(data_dir: Path, run_id: str) -> list[tuple[int, str]]:
 
 
 def _pid_gone(pid: int) -> bool:
+    """Exited: no such process, or a zombie (dead, waiting for whoever adopted it to reap it)."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
         return True
-    return False
+    return stat[stat.rindex(")") + 2:].split()[0] == "Z"
 
 
 def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
@@ -44,12 +44,14 @@ def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
         wait_for(lambda: len(_checkpoints(data, ids[0])) >= 4, timeout=90)
         worker = httpx.get(f"{api}/runs/{ids[0]}", timeout=5).json()
         assert worker["state"] == "running"
+        workers = _children(proc.pid)
+        assert workers, f"no child process of the daemon (pid {proc.pid}) found"
     finally:
         proc.kill()  # SIGKILL: no shutdown, no checkpoint
         proc.wait(10)
-    live = [p for p in Path("/proc").iterdir() if p.name.isdigit()
-            and f"simguard-run-{ids[0]}".encode() in _cmdline(p)]
-    wait_for(lambda: all(_pid_gone(int(p.name)) for p in live), timeout=10)
+    # The worker dies with the daemon (PDEATHSIG), but not at once: it may still commit a
+    # checkpoint, which the restart must then resume from. Read the store once it is gone.
+    wait_for(lambda: all(_pid_gone(pid) for pid in workers), timeout=10)
 
     cps = _checkpoints(data, ids[0])
     for frame, digest in (cps[0], cps[len(cps) // 2], cps[-1]):
@@ -88,11 +90,20 @@ def _stop_cleanly(proc: subprocess.Popen[bytes]) -> None:
     assert b"did not stop" not in out, out.decode()[-2000:]
 
 
-def _cmdline(p: Path) -> bytes:
-    try:
-        return (p / "cmdline").read_bytes()
-    except OSError:
-        return b""
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is pid (a spawned worker's command line does not name its run)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue  # exited while listed
+        # the fields after the command's closing parenthesis: state, then the parent's pid
+        if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
+            out.append(int(entry.name))
+    return out
 
 
 def test_resume_on_start_can_be_turned_off(tmp_path: Path) -> None:
