@@ -2696,6 +2696,25 @@ components:
           - type: 'null'
           title: Resumed From
           description: the frame this worker resumed at
+        update_impl:
+          anyOf:
+          - type: string
+            enum:
+            - native
+            - python
+            - pending
+          - type: 'null'
+          title: Update Impl
+          description: 'which implementation runs the learner''s update in this worker: native (SAC''s
+            and TD3''s in C++), python (the reference: the DQN family, and SAC or TD3 where the native
+            one cannot build), pending (before the first update); null without a live worker'
+        update_impl_reason:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Update Impl Reason
+          description: why the Python update runs where the native one was wanted (the build's error,
+            say); null otherwise
         guard:
           anyOf:
           - $ref: '#/components/schemas/GuardOut'
@@ -2728,6 +2747,8 @@ components:
       - digest
       - digest_frame
       - resumed_from
+      - update_impl
+      - update_impl_reason
       - guard
       - config
       title: RunOut

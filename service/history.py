@@ -4,8 +4,12 @@ by service/storage/queries.py, never written here)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from detectors import Violation
+
+if TYPE_CHECKING:  # the learner's modules import torch; this module stays light
+    from service.learner.base import UpdateImpl
 
 
 @dataclass(frozen=True)
@@ -22,6 +26,7 @@ class Progress:
     replay_size: int
     replay_capacity: int
     episode_ended: bool  # the newest step ended its episode (or began none yet)
+    update_impl: UpdateImpl  # which implementation runs the learner's update
 
 
 @dataclass(frozen=True)

@@ -624,7 +624,8 @@ class Run:
         r, c = self.replay, self.state.counters
         return Progress(self.frame, max(c.episode + 1, 0), self.learner.updates,
                         self.last_return, self.last_loss, self.learner.epsilon(c.epsilon_step),
-                        r.frame_window(), r.size, r.capacity, self.episode_ended)
+                        r.frame_window(), r.size, r.capacity, self.episode_ended,
+                        self.learner.update_impl())
 
     @property
     def episode_ended(self) -> bool:

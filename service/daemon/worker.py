@@ -101,6 +101,7 @@ class Worker:
             "replay_window": list(now.replay_window) if now.replay_window else None,
             "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
             "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid(),
+            "update_impl": now.update_impl.name, "update_impl_reason": now.update_impl.reason,
             # the worker's process CPU time so far: what a run costs wherever it runs
             "cpu_s": round(time.process_time(), 3), **self.opts.placement}
 

@@ -83,7 +83,8 @@ function renderRun() {
   $("run-error").textContent = r.error || "";
   const w = r.replay_window;
   const stats = [
-    ["env", r.env_id], ["algo", algoLabel(r.config)], ["frame", int(r.frame)],
+    ["env", r.env_id], ["algo", algoLabel(r.config)], ["update", r.update_impl || "–"],
+    ["frame", int(r.frame)],
     ["episodes", int(r.episodes)],
     ["updates", int(r.updates)], ["last return", fmt(r.last_return)],
     ["mean return", fmt(r.mean_return)], ["loss", fmt(r.loss, 4)],

@@ -7,7 +7,8 @@ learner, whatever its algorithm.
   (epsilon schedules, random warm-up); every random draw comes from `rng`.
 - `to_env(action)`: the env action for a stored one.
 - `update(batch)`: one gradient step; returns the loss and, for prioritized replay, each
-  sample's |TD error|.
+  sample's |TD error|. `update_impl()` says which implementation runs it (SAC's and TD3's
+  native one or the Python reference; service/learner/native).
 - `tensors()` / `load_tensors()`: what a checkpoint holds (every network, Adam's moments and
   step counts, learned scalars such as SAC's log entropy coefficient), named `online.*`,
   `target.*` and `optim.*` so that service/checkpoint.py finds them by prefix.
@@ -34,6 +35,11 @@ class UpdateResult(NamedTuple):
     td_abs: NDArray[np.float32] | None  # per sample, for the priorities (None: not needed)
 
 
+class UpdateImpl(NamedTuple):
+    name: str  # "native", "python", or "pending" (SAC/TD3 before their first update)
+    reason: str  # why the Python update runs where the native one was wanted ("" otherwise)
+
+
 class Learner(Protocol):
     updates: int
     action_dims: int
@@ -49,6 +55,8 @@ class Learner(Protocol):
     def to_env(self, action: np.ndarray) -> int | NDArray[np.floating]: ...
 
     def update(self, batch: Batch) -> UpdateResult: ...
+
+    def update_impl(self) -> UpdateImpl: ...
 
     def sync_target(self) -> None:
         """The DQN family's hard target copy (every `target_update_every` frames); learners

@@ -23,6 +23,7 @@ from torch.nn import functional
 from service.config import RunConfig
 from service.learner.actions import ActionCodec
 from service.learner.base import (
+    UpdateImpl,
     UpdateResult,
     load_optim,
     module_tensors,
@@ -72,6 +73,9 @@ class DQNLearner:
 
     def to_env(self, action: np.ndarray) -> int | np.ndarray:
         return self.codec.to_env(action)
+
+    def update_impl(self) -> UpdateImpl:
+        return UpdateImpl("python", "")
 
     def update(self, batch: Batch) -> UpdateResult:
         if self.generator is not None:

@@ -27,6 +27,7 @@ from service.learner.ac_networks import CriticEnsemble, GaussianActor
 from service.learner.actions import ActionCodec
 from service.learner.actor_critic import BoxActions, NativeCritics, critic_loss, polyak
 from service.learner.base import (
+    UpdateImpl,
     UpdateResult,
     load_optim,
     module_tensors,
@@ -83,6 +84,9 @@ class SACLearner:
 
     def sync_target(self) -> None:
         """Soft updates happen in `update`."""
+
+    def update_impl(self) -> UpdateImpl:
+        return UpdateImpl(self.backend.name, self.backend.reason)
 
     def update(self, batch: Batch) -> UpdateResult:
         obs, next_obs = torch.from_numpy(batch.obs), torch.from_numpy(batch.next_obs)

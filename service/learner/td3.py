@@ -24,6 +24,7 @@ from service.learner.ac_networks import CriticEnsemble, DeterministicActor
 from service.learner.actions import ActionCodec
 from service.learner.actor_critic import BoxActions, NativeCritics, critic_loss, polyak
 from service.learner.base import (
+    UpdateImpl,
     UpdateResult,
     load_optim,
     module_tensors,
@@ -78,6 +79,9 @@ class TD3Learner:
 
     def sync_target(self) -> None:
         """Soft updates happen in `update`."""
+
+    def update_impl(self) -> UpdateImpl:
+        return UpdateImpl(self.backend.name, self.backend.reason)
 
     def update(self, batch: Batch) -> UpdateResult:
         cfg = self.config
