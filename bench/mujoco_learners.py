@@ -201,11 +201,10 @@ def report(_args: argparse.Namespace) -> None:
         groups.setdefault((r["env"], r["algo"], r["frames"]), {}).setdefault(
             _label(r["impl"], r.get("update", "python")), []).append(r)
     out = []
-    print(f"{'env':<16}{'algo':<6}{'frames':>8}  {'impl':<13}{'seeds':>6}{'eval mean':>11}"
+    print(f"{'env':<16}{'algo':<6}{'frames':>8}  {'impl':<21}{'seeds':>6}{'eval mean':>11}"
           f"{'min':>9}{'max':>9}{'fps':>8}  verdict")
     for (env, algo, frames), by in sorted(groups.items()):
         sb3_means = [r["eval_mean"] for r in by.get("sb3", [])]
-        ours_means = [r["eval_mean"] for r in by.get("ours", [])]
         for impl in ("ours", "ours-native", "ours-guarded", "ours-guarded-native", "sb3"):
             rs = by.get(impl, [])
             if not rs:
@@ -215,9 +214,11 @@ def report(_args: argparse.Namespace) -> None:
             if impl in ("ours", "ours-native") and sb3_means:
                 verdict = ("within/above SB3's spread" if statistics.mean(means) >= min(sb3_means)
                            else "below SB3's spread")
-            if impl.startswith("ours-guarded") and ours_means:
+            # a guarded run against the unguarded runs of the same update
+            unguarded = [r["eval_mean"] for r in by.get(impl.replace("-guarded", ""), [])]
+            if impl.startswith("ours-guarded") and unguarded:
                 verdict = ("within/above unguarded spread"
-                           if statistics.mean(means) >= min(ours_means)
+                           if statistics.mean(means) >= min(unguarded)
                            else "below unguarded spread")
                 verdict += (f" ({sum(r['violations'] for r in rs)} violations, "
                             f"{sum(r['restores'] for r in rs)} restores)")
@@ -227,7 +228,7 @@ def report(_args: argparse.Namespace) -> None:
                    "fps": statistics.mean(r["fps"] for r in rs),
                    "load_avg": [r["load_avg"] for r in rs], "verdict": verdict}
             out.append(row)
-            print(f"{env:<16}{algo:<6}{frames:>8}  {impl:<13}{len(rs):>6}{row['mean']:>11.1f}"
+            print(f"{env:<16}{algo:<6}{frames:>8}  {impl:<21}{len(rs):>6}{row['mean']:>11.1f}"
                   f"{row['min']:>9.1f}{row['max']:>9.1f}{row['fps']:>8.1f}  {verdict}")
     REPORT.write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {REPORT.relative_to(ROOT)}")
