@@ -2705,9 +2705,10 @@ components:
             - pending
           - type: 'null'
           title: Update Impl
-          description: 'which implementation runs the learner''s update in this worker: native (SAC''s
-            and TD3''s in C++), python (the reference: the DQN family, and SAC or TD3 where the native
-            one cannot build), pending (before the first update); null without a live worker'
+          description: 'which implementation runs the learner''s update (without a live worker: ran, in
+            its last report): native (SAC''s and TD3''s in C++), python (the reference: the DQN family,
+            and SAC or TD3 where the native one cannot build), pending (before the first update); null
+            where no worker has reported it'
         update_impl_reason:
           anyOf:
           - type: string

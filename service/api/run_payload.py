@@ -53,8 +53,8 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord) -> RunOut:
         checkpoints=CheckpointSummary(count=count, oldest_frame=oldest, newest_frame=newest),
         storage_bytes=store.storage_bytes(rec.id), digest=digest, digest_frame=newest,
         resumed_from=live.get("resumed_from") if live else None,
-        update_impl=live.get("update_impl") if live else None,
-        update_impl_reason=(live.get("update_impl_reason") or None) if live else None,
+        update_impl=st.get("update_impl"),
+        update_impl_reason=st.get("update_impl_reason") or None,
         guard=guard_out(config), config=config)
 
 

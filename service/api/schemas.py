@@ -110,10 +110,11 @@ class RunOut(BaseModel):
     digest_frame: int | None
     resumed_from: int | None = Field(description="the frame this worker resumed at")
     update_impl: Literal["native", "python", "pending"] | None = Field(
-        description="which implementation runs the learner's update in this worker: native "
-                    "(SAC's and TD3's in C++), python (the reference: the DQN family, and SAC "
-                    "or TD3 where the native one cannot build), pending (before the first "
-                    "update); null without a live worker")
+        description="which implementation runs the learner's update (without a live worker: "
+                    "ran, in its last report): native (SAC's and TD3's in C++), python (the "
+                    "reference: the DQN family, and SAC or TD3 where the native one cannot "
+                    "build), pending (before the first update); null where no worker has "
+                    "reported it")
     update_impl_reason: str | None = Field(
         description="why the Python update runs where the native one was wanted (the build's "
                     "error, say); null otherwise")

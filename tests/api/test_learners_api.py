@@ -46,5 +46,5 @@ def test_a_live_run_says_which_update_it_runs(make_client) -> None:
     assert (waiting["update_impl"], waiting["updates"]) == ("pending", 0)
     for run_id in ids.values():
         c.post(f"/api/v1/runs/{run_id}/stop")
-    stopped = c.get(f"/api/v1/runs/{ids['sac']}").json()
-    assert stopped["state"] == "stopped" and stopped["update_impl"] is None
+    stopped = c.get(f"/api/v1/runs/{ids['sac']}").json()  # its worker's last report
+    assert (stopped["state"], stopped["update_impl"]) == ("stopped", sac["update_impl"])
