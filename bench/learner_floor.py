@@ -166,7 +166,7 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
                 python.update(b)
             times["python_update_ms"].append((time.perf_counter() - t0) / len(batches) * 1e3)
             times["products_ms"].append(sum(time_product(p) for p in products) / per * 1e3)
-    return {"update_backend": learner.backend.name,
+    return {"update_backend": learner.update_impl().name,
             "products_per_update": len(products) / per,
             "gflop_per_update": sum(p.flops for p in products) / per / 1e9,
             **{k: statistics.median(v) for k, v in times.items()},

@@ -147,7 +147,7 @@ def one_run(impl: str, algo: str, env_id: str, seed: int, frames: int) -> dict[s
             returns = evaluate(env_id, lambda o: learner.to_env(
                 learner.act(np.asarray(o, np.float32), 0, gens.explore, explore=False)))
             guard = {"violations": len(run.violations()), "restores": len(run.restores())}
-            update = learner.backend.name
+            update = learner.update_impl().name
             run.close()
     return {"impl": impl, "algo": algo, "env": env_id, "seed": seed, "frames": frames,
             "train_seconds": seconds, "fps": frames / seconds,
@@ -276,7 +276,7 @@ def speed(args: argparse.Namespace) -> None:
                 model.learn(n, reset_num_timesteps=False)
                 r["sb3"].append(n / (time.perf_counter() - t0))
                 r["sb3_cpu"].append(n / (time.process_time() - c0))
-            backends[algo] = run.learner.backend.name
+            backends[algo] = run.learner.update_impl().name
     out = {"env": args.env, "segment_frames": args.segment_frames, "segments": args.segments,
            "torch_threads": args.threads, "load_avg": os.getloadavg(), "algos": {}}
     print(f"{'algo':<6}{'ours fps':>10}{'sb3 fps':>10}{'ratio':>8}{'ours cpu':>10}"

@@ -26,6 +26,23 @@ def tiny_run(**overrides: Any) -> dict[str, Any]:
     return body
 
 
+def proc_stat(pid: int) -> list[str] | None:
+    """/proc/PID/stat's fields after the command's name (state, parent pid, ...); None when
+    there is no such process."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat[stat.rindex(")") + 2:].split()
+
+
+def process_gone(pid: int) -> bool:
+    """Exited: no such process, or a zombie (dead, waiting for its parent or whoever adopted
+    it to reap it)."""
+    fields = proc_stat(pid)
+    return fields is None or fields[0] == "Z"
+
+
 def wait_for(check: Callable[[], Any], timeout: float = 60.0, every: float = 0.2) -> Any:
     """Poll until check() returns something truthy; fail with the last value otherwise."""
     deadline = time.monotonic() + timeout

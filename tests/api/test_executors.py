@@ -16,7 +16,7 @@ from typing import Any
 
 import httpx
 import pytest
-from api_support import free_port, start_daemon, tiny_run, wait_for
+from api_support import free_port, process_gone, start_daemon, tiny_run, wait_for
 from executor_support import EXECUTORS, executor_settings, ray_address
 
 from service.daemon.registry import Registry
@@ -35,15 +35,6 @@ def _get(c: Any, run_id: str) -> dict[str, Any]:
 
 def _live(c: Any, run_id: str) -> dict[str, Any] | None:
     return c.app.state.daemon.live(run_id)
-
-
-def _gone(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    # a zombie of a local worker is gone too, once reaped by its parent
-    return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
 
 
 @pytest.mark.parametrize("executor", EXECUTORS)
@@ -86,7 +77,7 @@ def test_create_pause_resume_restore_stop(make_client, executor: str) -> None:
     cps = c.get(f"{RUNS}/{run}/checkpoints").json()["checkpoints"]
     assert cps[-1]["frame"] == stopped["frame"]  # stop checkpointed where it stopped
     assert _live(c, run) is None
-    wait_for(lambda: _gone(live["pid"]), timeout=30)  # the worker (the actor) is ended
+    wait_for(lambda: process_gone(live["pid"]), timeout=30)  # the worker (the actor) is ended
 
 
 @pytest.mark.parametrize("executor", EXECUTORS)

@@ -13,7 +13,14 @@ import sys
 from pathlib import Path
 
 import httpx
-from api_support import free_port, start_daemon, tiny_run, wait_for
+from api_support import (
+    free_port,
+    proc_stat,
+    process_gone,
+    start_daemon,
+    tiny_run,
+    wait_for,
+)
 
 from service import Run
 
@@ -22,15 +29,6 @@ def _checkpoints(data_dir: Path, run_id: str) -> list[tuple[int, str]]:
     with sqlite3.connect(f"file:{data_dir / 'simguard.db'}?mode=ro", uri=True) as db:
         return db.execute("SELECT frame, digest FROM checkpoints WHERE run_id=? ORDER BY frame",
                           (run_id,)).fetchall()
-
-
-def _pid_gone(pid: int) -> bool:
-    """Exited: no such process, or a zombie (dead, waiting for whoever adopted it to reap it)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return True
-    return stat[stat.rindex(")") + 2:].split()[0] == "Z"
 
 
 def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
@@ -51,7 +49,7 @@ def test_sigkill_of_the_daemon_then_restart(tmp_path: Path) -> None:
         proc.wait(10)
     # The worker dies with the daemon (PDEATHSIG), but not at once: it may still commit a
     # checkpoint, which the restart must then resume from. Read the store once it is gone.
-    wait_for(lambda: all(_pid_gone(pid) for pid in workers), timeout=10)
+    wait_for(lambda: all(process_gone(pid) for pid in workers), timeout=10)
 
     cps = _checkpoints(data, ids[0])
     for frame, digest in (cps[0], cps[len(cps) // 2], cps[-1]):
@@ -92,18 +90,8 @@ def _stop_cleanly(proc: subprocess.Popen[bytes]) -> None:
 
 def _children(pid: int) -> list[int]:
     """Processes whose parent is pid (a spawned worker's command line does not name its run)."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue  # exited while listed
-        # the fields after the command's closing parenthesis: state, then the parent's pid
-        if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
-            out.append(int(entry.name))
-    return out
+    pids = [int(entry.name) for entry in Path("/proc").iterdir() if entry.name.isdigit()]
+    return [p for p in pids if (fields := proc_stat(p)) is not None and int(fields[1]) == pid]
 
 
 def test_resume_on_start_can_be_turned_off(tmp_path: Path) -> None:
