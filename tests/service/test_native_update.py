@@ -4,6 +4,7 @@ reference: the same losses, |TD| errors and every checkpoint tensor, to float ro
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -120,3 +121,38 @@ def test_a_build_in_the_cache_needs_no_compiler(monkeypatch: pytest.MonkeyPatch)
     found = native.load.__wrapped__()
     assert not isinstance(found, str), found
     assert callable(found.td3_update) and callable(found.sac_update)
+
+
+@needs_native
+def test_the_build_runs_the_twin_critics_one_per_thread() -> None:
+    # without OpenMP in the build, at::parallel_for is serial and two threads gain nothing there
+    assert not isinstance(NATIVE, str) and NATIVE.parallel_members() is True
+
+
+@pytest.fixture
+def restore_torch_threads() -> Iterator[None]:
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
+@needs_native
+@pytest.mark.usefixtures("restore_torch_threads")
+@pytest.mark.parametrize("weighted", [False, True], ids=["uniform", "prioritized"])
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_two_threads_give_the_one_thread_update(algo: str, weighted: bool) -> None:
+    """The critics one per thread (and the rest split across both) against one thread: the
+    same losses and tensors to float rounding (MKL splits a product differently by thread
+    count, so not bit for bit; seen: 6e-8)."""
+    runs = []
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        _, fast = pair(algo, lr=3e-3)
+        losses = [fast.update(batch).loss for batch in batches(30, weighted, size=64)]
+        assert fast.backend.name == "native"
+        runs.append((losses, fast.tensors()))
+    (one_losses, one), (two_losses, two) = runs
+    assert two_losses == pytest.approx(one_losses, rel=1e-5, abs=1e-7)
+    for key, value in one.items():
+        scale = float(value.abs().max())
+        torch.testing.assert_close(two[key], value, rtol=1e-5, atol=1e-5 * scale, msg=key)

@@ -4,7 +4,8 @@ An update of rl-zoo's MuJoCo networks is matrix products plus some 170 (TD3) to 
 small ops; from Python each small op costs its dispatch and autograd's bookkeeping, about a
 third of the update on one core. update.cpp runs the same ATen kernels with the backward
 written out (checked against autograd by tests/service/test_native_update.py: the same
-losses, weights equal to float rounding), one Python call per update. It is compiled on first
+losses, weights equal to float rounding), one Python call per update; on more than one torch
+thread it runs the twin critics one per thread. It is compiled on first
 use with the system C++ compiler and ninja against the installed torch, into the cache
 directory the guard's hot path uses (`SIMGUARD_NATIVE_DIR`, detectors/native), keyed by the
 source, torch's version and the interpreter's; a build found there needs no compiler. A
@@ -36,9 +37,17 @@ _SOURCE = Path(__file__).with_name("update.cpp")
 log = logging.getLogger(__name__)
 
 
+# -fopenmp: at::parallel_for (the twin critics one per thread) is a header template that is
+# serial unless the extension itself is compiled with OpenMP; the extension's libgomp.so.1 is
+# the one torch has already loaded (same soname), so there is one thread pool
+_CFLAGS = ["-O2", "-fopenmp"]
+_LDFLAGS = ["-fopenmp"]
+
+
 def _key() -> str:
     parts = [_SOURCE.read_bytes(), torch.__version__.encode(), sys.version.encode(),
-             sys.platform.encode(), str(torch.compiled_with_cxx11_abi()).encode()]
+             sys.platform.encode(), str(torch.compiled_with_cxx11_abi()).encode(),
+             " ".join(_CFLAGS + _LDFLAGS).encode()]
     return hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
 
 
@@ -67,8 +76,9 @@ def _build(name: str, target: Path) -> ModuleType:
 
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
-        module = cpp_extension.load(name, [str(_SOURCE)], extra_cflags=["-O2"],
-                                    build_directory=scratch, verbose=False)
+        module = cpp_extension.load(name, [str(_SOURCE)], extra_cflags=_CFLAGS,
+                                    extra_ldflags=_LDFLAGS, build_directory=scratch,
+                                    verbose=False)
         # the build is on target's file system: the rename is atomic, so another process
         # never loads half a file (a loaded module keeps its inode)
         os.replace(Path(module.__file__ or ""), target)
