@@ -5,12 +5,12 @@ small ops; from Python each small op costs its dispatch and autograd's bookkeepi
 third of the update on one core. update.cpp runs the same ATen kernels with the backward
 written out (checked against autograd by tests/service/test_native_update.py: the same
 losses, weights equal to float rounding), one Python call per update; on more than one torch
-thread it runs the twin critics one per thread. It is compiled on first
-use with the system C++ compiler and ninja against the installed torch, into the cache
-directory the guard's hot path uses (`SIMGUARD_NATIVE_DIR`, detectors/native), keyed by the
-source, torch's version and the interpreter's; a build found there needs no compiler. A
-container builds it at image build time (`python -m service.learner.native`). Where it cannot
-be built, `load()` returns the reason and the learners run their Python update: the same
+thread it runs the twin critics one per thread. It is compiled on first use with the system
+C++ compiler and ninja against the installed torch, into the cache directory the guard's hot
+path uses (`SIMGUARD_NATIVE_DIR`, detectors/native), keyed by the source, torch's version,
+the interpreter's and the build flags; a build found there needs no compiler. A container
+builds it at image build time (`python -m service.learner.native`). Where it cannot be
+built, `load()` returns the reason and the learners run their Python update: the same
 update, other float rounding, so a run keeps the numerics it started with only on a machine
 that has the same backend.
 """
@@ -39,9 +39,10 @@ log = logging.getLogger(__name__)
 
 # -fopenmp: at::parallel_for (the twin critics one per thread) is a header template that is
 # serial unless the extension itself is compiled with OpenMP; the extension's libgomp.so.1 is
-# the one torch has already loaded (same soname), so there is one thread pool
-_CFLAGS = ["-O2", "-fopenmp"]
-_LDFLAGS = ["-fopenmp"]
+# the one torch has already loaded (same soname), so there is one thread pool. Tuples:
+# cpp_extension.load appends to the lists it is given, which would change the cache key.
+_CFLAGS = ("-O2", "-fopenmp")
+_LDFLAGS = ("-fopenmp",)
 
 
 def _key() -> str:
@@ -76,8 +77,8 @@ def _build(name: str, target: Path) -> ModuleType:
 
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
-        module = cpp_extension.load(name, [str(_SOURCE)], extra_cflags=_CFLAGS,
-                                    extra_ldflags=_LDFLAGS, build_directory=scratch,
+        module = cpp_extension.load(name, [str(_SOURCE)], extra_cflags=list(_CFLAGS),
+                                    extra_ldflags=list(_LDFLAGS), build_directory=scratch,
                                     verbose=False)
         # the build is on target's file system: the rename is atomic, so another process
         # never loads half a file (a loaded module keeps its inode)

@@ -60,7 +60,6 @@ Tensors concat(const Tensors& a, const Tensors& b) {
 struct Critics {
   Tensors w, b;
 
-  // Q_k [batch, 1]; `hidden` gets each hidden layer's activation
   // min_k Q_k [batch, 1] of the first two members
   Tensor min2(const Tensor& x) const {
     Tensors q(2);
@@ -68,6 +67,7 @@ struct Critics {
     return at::minimum(q[0], q[1]);
   }
 
+  // Q_k [batch, 1]; `hidden` gets each hidden layer's activation
   Tensor forward(int64_t k, const Tensor& x, Tensors* hidden) const {
     Tensor z = x;
     const size_t last = w.size() - 1;
