@@ -138,6 +138,8 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
     speed), a block of updates of a separate simguard learner, the same block of its Python
     update, and the replay of its recorded products. Medians over the rounds, in ms a frame
     (one update a frame), and each round's."""
+    import torch
+
     from bench.mujoco_learners import HP, past_learning_starts
 
     per = int(HP[algo].get("policy_delay", 1))
@@ -146,7 +148,12 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
     for b in batches:  # past Adam's first steps
         learner.update(b)
         python.update(b)
+    # recorded on one thread: the same products whatever the count, but on more than one the
+    # native update dispatches the critics' from OpenMP's threads, which a (thread-local)
+    # dispatch mode does not see
+    torch.set_num_threads(1)
     products = record_products(lambda: [learner.update(b) for b in batches[:per]])
+    torch.set_num_threads(threads)
     times: dict[str, list[float]] = {"products_ms": [], "update_ms": [], "python_update_ms": [],
                                      "ours_frame_ms": [], "sb3_frame_ms": []}
     with past_learning_starts(algo, env_id, threads, segments * segment_frames) as (run, model):
