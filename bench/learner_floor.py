@@ -152,8 +152,10 @@ def measure(algo: str, env_id: str, threads: int, segments: int,
     # native update dispatches the critics' from OpenMP's threads, which a (thread-local)
     # dispatch mode does not see
     torch.set_num_threads(1)
-    products = record_products(lambda: [learner.update(b) for b in batches[:per]])
-    torch.set_num_threads(threads)
+    try:
+        products = record_products(lambda: [learner.update(b) for b in batches[:per]])
+    finally:
+        torch.set_num_threads(threads)
     times: dict[str, list[float]] = {"products_ms": [], "update_ms": [], "python_update_ms": [],
                                      "ours_frame_ms": [], "sb3_frame_ms": []}
     with past_learning_starts(algo, env_id, threads, segments * segment_frames) as (run, model):
