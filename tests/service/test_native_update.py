@@ -137,22 +137,56 @@ def restore_torch_threads() -> Iterator[None]:
 
 
 @needs_native
+def test_the_build_holds_narrow_products_to_one_thread() -> None:
+    # the torch this project pins bundles MKL, whose thread-local count update.cpp sets
+    assert not isinstance(NATIVE, str) and NATIVE.thread_count_invariant() is True
+
+
+def _learner(algo: str, hidden: tuple[int, ...], batch_size: int, obs: int, act: int
+             ) -> SACLearner | TD3Learner:
+    cfg = small_config(algo=algo, env_id="Pendulum-v1", hidden_sizes=hidden,
+                       batch_size=batch_size, lr=3e-3)
+    codec = ActionCodec.for_space(gym.spaces.Box(-2.0, 2.0, (act,), np.float32), 5)
+    cls = SACLearner if algo == "sac" else TD3Learner
+    return cls(cfg, obs, codec, torch.Generator().manual_seed(4), native_update=True)
+
+
+def _batches(n: int, size: int, obs: int, act: int) -> list[Batch]:
+    rng = np.random.default_rng(7)
+    return [Batch(rng.normal(size=(size, obs)).astype(np.float32),
+                  rng.uniform(-1, 1, (size, act)).astype(np.float32),
+                  rng.normal(size=size).astype(np.float32),
+                  rng.normal(size=(size, obs)).astype(np.float32), rng.random(size) < 0.1,
+                  weights=rng.uniform(0.1, 1.0, size).astype(np.float32),
+                  slots=np.arange(size)) for _ in range(n)]
+
+
+@needs_native
 @pytest.mark.usefixtures("restore_torch_threads")
-@pytest.mark.parametrize("weighted", [False, True], ids=["uniform", "prioritized"])
-@pytest.mark.parametrize("algo", ["sac", "td3"])
-def test_two_threads_give_the_one_thread_update(algo: str, weighted: bool) -> None:
-    """The critics one per thread (and the rest split across both) against one thread: the
-    same losses and tensors to float rounding (MKL splits a product differently by thread
-    count, so not bit for bit; seen: 6e-8)."""
-    runs = []
-    for threads in (1, 2):
+@pytest.mark.parametrize(("algo", "hidden", "batch_size", "obs", "act"), [
+    ("td3", (400, 300), 256, 11, 3),  # rl-zoo's TD3 on Hopper
+    ("sac", (256, 256), 256, 11, 3),  # rl-zoo's SAC on Hopper
+    ("sac", (256, 256), 256, 348, 17),  # Humanoid's widths
+    ("td3", (256, 256, 128), 512, 67, 21),  # three layers, a wide batch
+    ("sac", (32,), 48, 5, 1),
+], ids=["td3-hopper", "sac-hopper", "sac-humanoid", "td3-3layers", "sac-tiny"])
+def test_every_thread_count_gives_the_same_bits(algo: str, hidden: tuple[int, ...],
+                                                batch_size: int, obs: int, act: int) -> None:
+    """The critics one per thread, the wide products split across threads, the narrow ones
+    (and beyond two threads the batch sums) on one: the losses and every checkpoint tensor
+    the same bits at one to four threads, so a run's numerics do not follow its thread count
+    (without the narrow products held to one thread, two threads differed by 3e-5 on
+    rl-zoo's TD3)."""
+    data = _batches(8, batch_size, obs, act)
+    runs = {}
+    for threads in (1, 2, 3, 4):
         torch.set_num_threads(threads)
-        _, fast = pair(algo, lr=3e-3)
-        losses = [fast.update(batch).loss for batch in batches(30, weighted, size=64)]
-        assert fast.backend.name == "native"
-        runs.append((losses, fast.tensors()))
-    (one_losses, one), (two_losses, two) = runs
-    assert two_losses == pytest.approx(one_losses, rel=1e-5, abs=1e-7)
-    for key, value in one.items():
-        scale = float(value.abs().max())
-        torch.testing.assert_close(two[key], value, rtol=1e-5, atol=1e-5 * scale, msg=key)
+        learner = _learner(algo, hidden, batch_size, obs, act)
+        losses = [learner.update(batch).loss for batch in data]
+        assert learner.backend.name == "native"
+        runs[threads] = (losses, learner.tensors())
+    one_losses, one = runs[1]
+    for threads, (losses, tensors) in runs.items():
+        assert losses == one_losses, threads
+        differing = [k for k, v in one.items() if not torch.equal(tensors[k], v)]
+        assert differing == [], (threads, differing)

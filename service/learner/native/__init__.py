@@ -3,16 +3,17 @@
 An update of rl-zoo's MuJoCo networks is matrix products plus some 170 (TD3) to 300 (SAC)
 small ops; from Python each small op costs its dispatch and autograd's bookkeeping, about a
 third of the update on one core. update.cpp runs the same ATen kernels with the backward
-written out (checked against autograd by tests/service/test_native_update.py: the same
-losses, weights equal to float rounding), one Python call per update; on more than one torch
-thread it runs the twin critics one per thread. It is compiled on first use with the system
-C++ compiler and ninja against the installed torch, into the cache directory the guard's hot
-path uses (`SIMGUARD_NATIVE_DIR`, detectors/native), keyed by the source, torch's version,
-the interpreter's and the build flags; a build found there needs no compiler. A container
-builds it at image build time (`python -m service.learner.native`). Where it cannot be
-built, `load()` returns the reason and the learners run their Python update: the same
-update, other float rounding, so a run keeps the numerics it started with only on a machine
-that has the same backend.
+written out (checked against autograd by tests/service/test_native_update.py: the same losses,
+weights equal to float rounding), one Python call per update; on more than one torch thread it
+runs the twin critics one per thread, and any thread count gives the same bits
+(`thread_count_invariant()`: where torch's BLAS is not MKL that is not held). It is compiled
+on first use with the system C++ compiler and ninja against the installed torch, into the
+cache directory the guard's hot path uses (`SIMGUARD_NATIVE_DIR`, detectors/native), keyed by
+the source, torch's version, the interpreter's and the build flags; a build found there needs
+no compiler. A container builds it at image build time (`python -m service.learner.native`).
+Where it cannot be built, `load()` returns the reason and the learners run their Python
+update: the same update, other float rounding, so a run keeps the numerics it started with
+only on a machine that has the same backend.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@
 #include <ATen/Parallel.h>
 #include <torch/extension.h>
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <tuple>
@@ -15,14 +16,67 @@ using at::Tensor;
 using Tensors = std::vector<Tensor>;
 using Result = std::tuple<double, Tensor>;  // (loss, mean |Q_k - y| per sample or undefined)
 
+// MKL's thread-local thread count, mkl_service.h's C entry point (the lower-case names are
+// its Fortran one, which takes a pointer). Exported by the libtorch_cpu that bundles MKL; weak,
+// so a torch built on another BLAS still loads this extension, with the symbol null.
+extern "C" int MKL_Set_Num_Threads_Local(int) __attribute__((weak));
+
 namespace {
+
+// Every product goes through product or affine (bias + product) below, so that an update gives
+// the same bits on any thread count. On more than one thread MKL may split a product's inner
+// sum across the threads, and then its rounding follows the thread count. It does that to
+// products with a narrow result (an observation's, an action's or Q's width: seen 3e-5 on
+// [11, 256] x [256, 400] at two threads, on [512, 128] x [128, 21] at three), which therefore
+// run on one thread (they are small: the split gains little), and beyond two threads also to
+// wide sums over the batch (weight gradients: seen on [128, 512] x [512, 256] at four), which
+// beyond two threads run on one as well. Everything else splits rows or columns, which keeps
+// each sum's order (tests/service/test_native_update.py: one to four threads, the same bits).
+constexpr int64_t kNarrow = 64;
+
+class MklThreadsHeld {
+ public:
+  // `batch_sum`: the product sums over the batch (a weight gradient)
+  MklThreadsHeld(int64_t rows, int64_t cols, bool batch_sum) {
+    const bool hold = std::min(rows, cols) < kNarrow || (batch_sum && at::get_num_threads() > 2);
+    if (hold && MKL_Set_Num_Threads_Local) before_ = MKL_Set_Num_Threads_Local(1);
+  }
+  ~MklThreadsHeld() {
+    if (before_ >= 0) MKL_Set_Num_Threads_Local(before_);
+  }
+  MklThreadsHeld(const MklThreadsHeld&) = delete;
+  MklThreadsHeld& operator=(const MklThreadsHeld&) = delete;
+
+ private:
+  int before_ = -1;
+};
+
+Tensor product(const Tensor& a, const Tensor& b, bool batch_sum = false) {
+  MklThreadsHeld held(a.size(0), b.size(1), batch_sum);
+  return at::mm(a, b);
+}
+
+// a batch sum into `out` (a weight gradient buffer)
+void batch_sum_out(Tensor& out, const Tensor& a, const Tensor& b) {
+  MklThreadsHeld held(a.size(0), b.size(1), true);
+  at::mm_out(out, a, b);
+}
+
+Tensor affine(const Tensor& bias, const Tensor& a, const Tensor& b) {
+  MklThreadsHeld held(a.size(0), b.size(1), false);
+  return at::addmm(bias, a, b);
+}
+
+// Whether MklThreadsHeld can hold MKL to one thread (false: torch uses another BLAS, and the
+// thread count may change an update's rounding)
+bool thread_count_invariant() { return MKL_Set_Num_Threads_Local != nullptr; }
 
 // Weight gradient of y = x W^T + b (nn.Linear's [out, in]) from d = dL/dy. With a narrow
 // input (an observation) MKL is several times faster on x^T d than on d^T x, so that product is
 // taken and transposed.
 Tensor linear_weight_grad(const Tensor& d, const Tensor& x) {
-  if (x.size(1) * 4 < d.size(1)) return at::mm(x.t(), d).t().contiguous();
-  return at::mm(d.t(), x);
+  if (x.size(1) * 4 < d.size(1)) return product(x.t(), d, true).t().contiguous();
+  return product(d.t(), x, true);
 }
 
 void adam_step(const Tensors& params, const Tensors& grads, const Tensors& exp_avg,
@@ -72,7 +126,7 @@ struct Critics {
     Tensor z = x;
     const size_t last = w.size() - 1;
     for (size_t i = 0; i < w.size(); ++i) {
-      z = at::addmm(b[i][k], z, w[i][k]);
+      z = affine(b[i][k], z, w[i][k]);
       if (i < last) {
         z = at::relu(z);
         if (hidden) hidden->push_back(z);
@@ -90,13 +144,13 @@ struct Critics {
       const Tensor& inp = i == 0 ? x : hidden[i - 1];
       if (gw) {
         Tensor weight_grad = (*gw)[i][k], bias_grad = (*gb)[i][k];
-        at::mm_out(weight_grad, inp.t(), d);
+        batch_sum_out(weight_grad, inp.t(), d);
         at::sum_out(bias_grad, d, {0}, true);
       }
       if (i == 0) break;
-      d = at::threshold_backward(at::mm(d, w[i][k].t()), hidden[i - 1], 0);
+      d = at::threshold_backward(product(d, w[i][k].t()), hidden[i - 1], 0);
     }
-    return n > 0 ? at::mm(d, w[0][k].narrow(0, from, n).t()) : Tensor();
+    return n > 0 ? product(d, w[0][k].narrow(0, from, n).t()) : Tensor();
   }
 };
 
@@ -129,7 +183,7 @@ Result critic_step(const Critics& c, const Tensor& x, const Tensor& y,
 Tensor mlp_forward(const Tensors& p, size_t layers, const Tensor& s, Tensors* hidden) {
   Tensor z = s;
   for (size_t i = 0; i < layers; ++i) {
-    z = at::addmm(p[2 * i + 1], z, p[2 * i].t());
+    z = affine(p[2 * i + 1], z, p[2 * i].t());
     if (i + 1 < layers) {
       z = at::relu(z);
       if (hidden) hidden->push_back(z);
@@ -146,7 +200,7 @@ Tensors mlp_backward(const Tensors& p, size_t layers, Tensor d, const Tensor& s,
     const Tensor& inp = i == 0 ? s : hidden[i - 1];
     grads[2 * i] = linear_weight_grad(d, inp);
     grads[2 * i + 1] = d.sum(0);
-    if (i > 0) d = at::threshold_backward(at::mm(d, p[2 * i]), hidden[i - 1], 0);
+    if (i > 0) d = at::threshold_backward(product(d, p[2 * i]), hidden[i - 1], 0);
   }
   return grads;
 }
@@ -276,6 +330,7 @@ bool parallel_members() {
 
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("parallel_members", &parallel_members);
+  m.def("thread_count_invariant", &thread_count_invariant);
   m.def("td3_update", &td3_update);
   m.def("sac_update", &sac_update);
 }
