@@ -2716,6 +2716,14 @@ components:
           title: Update Impl Reason
           description: why the Python update runs where the native one was wanted (the build's error,
             say); null otherwise
+        torch_threads:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Torch Threads
+          description: 'its worker''s torch threads (the daemon''s automatic count: two for SAC''s and
+            TD3''s native update while the runs training leave each two cores, one otherwise; without
+            a live worker: in its last report); null where no worker has reported it'
         guard:
           anyOf:
           - $ref: '#/components/schemas/GuardOut'
@@ -2750,6 +2758,7 @@ components:
       - resumed_from
       - update_impl
       - update_impl_reason
+      - torch_threads
       - guard
       - config
       title: RunOut

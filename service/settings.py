@@ -14,10 +14,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from service.errors import InvalidValue
 from service.logs import LogFormat
 from service.storage.location import StoreLocation
-
-
-def _cpu_count() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+from service.torch_threads import DEFAULT_TORCH_THREADS, usable_cpus
 
 
 def package_scenes_dir() -> Path | None:
@@ -50,7 +47,7 @@ class Settings(BaseSettings):
     executor: Literal["local", "ray"] = "local"
     ray_address: str | None = None  # host:port of the cluster's head (the GCS), or "auto"
     ray_num_cpus: float = Field(default=1.0, gt=0.0)  # CPUs each run's actor reserves
-    max_concurrent_runs: int = Field(default_factory=_cpu_count, ge=1)
+    max_concurrent_runs: int = Field(default_factory=usable_cpus, ge=1)
     # Replay memories and networks of the runs that train at once must fit into this.
     memory_budget_bytes: int = Field(default_factory=_half_of_memory, ge=1 << 20)
     max_runs: int = Field(default=500, ge=1)
@@ -62,7 +59,9 @@ class Settings(BaseSettings):
     default_run_env: str | None = "simguard/ThinWall-v0"
     default_run_frames: int | None = Field(default=200_000, ge=1)
     max_body_bytes: int = Field(default=64 << 10, ge=1024)
-    torch_threads: int = Field(default=1, ge=1)
+    # torch threads of each worker; None: automatic (service/torch_threads.py): two for SAC's and
+    # TD3's native update while the runs training leave a worker two cores, otherwise one
+    torch_threads: int | None = Field(default=None, ge=1)
     # env_kwargs values that name files must lie in here (the API refuses others); None: no
     # files at all. Default: the package's own scenes (service/env_files.py).
     scenes_dir: Path | None = Field(default_factory=package_scenes_dir)
@@ -74,6 +73,12 @@ class Settings(BaseSettings):
     log_format: LogFormat = "text"  # json: one JSON object a line
     # how often a worker logs a summary of the violations and restores since its last one
     log_summary_interval_s: float = Field(default=10.0, gt=0.0)
+
+    @property
+    def fixed_torch_threads(self) -> int:
+        """The thread count where no worker chooses one: run creation, offline restores and
+        audits in the daemon (the setting, or one when it is automatic)."""
+        return self.torch_threads or DEFAULT_TORCH_THREADS
 
     @field_validator("api_token", "ray_address", mode="before")
     @classmethod

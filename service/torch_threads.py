@@ -1,14 +1,28 @@
-"""The process's torch thread count, set by `Run` (the one place that decides it).
+"""The process's torch thread count, set by `Run` (the one place that decides it), and the
+daemon's automatic choice of it.
 
-torch starts with one intra-op thread per core. The networks here are small, so those threads
-mostly spin and wait on each other, and on a machine that is busy with anything else (other
-runs, the API) they make training many times slower; one thread is the fastest."""
+torch starts with one intra-op thread per core. The DQN family's networks are small, so those
+threads mostly spin and wait on each other, and on a machine that is busy with anything else
+(other runs, the API) they make training many times slower; one thread is the fastest. SAC's
+and TD3's native update (service/learner/native) runs its twin critics one per thread and
+gives the same bits on any thread count, and on two threads trains rl-zoo's networks 1.3-1.6x
+faster than on one (bench/mujoco_learners.py `speed --threads 2`): the daemon's automatic
+count (`torch_threads` unset) gives it two while the cores allow."""
 
 from __future__ import annotations
+
+import os
 
 from service.errors import InvalidValue
 
 DEFAULT_TORCH_THREADS = 1
+# the twin critics one per thread: more threads than members were not measured to help
+AUTO_MAX_THREADS = 2
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity, not the machine's count)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def set_torch_threads(n: int) -> None:
@@ -19,3 +33,17 @@ def set_torch_threads(n: int) -> None:
 
     if torch.get_num_threads() != n:
         torch.set_num_threads(n)
+
+
+def thread_budget(cpus: float, training: int) -> int:
+    """The threads each of `training` runs that share `cpus` CPUs may use: an equal share,
+    at most AUTO_MAX_THREADS, at least one."""
+    return max(1, min(AUTO_MAX_THREADS, int(cpus) // max(1, training)))
+
+
+def auto_threads(budget: int, update_impl: str, same_bits_on_any_count: bool) -> int:
+    """A worker's automatic thread count: its budget for the native actor-critic update where
+    its bits do not follow the thread count (so a run's numerics do not depend on what else
+    trains), one for everything else: the DQN family, the Python update, and an update not
+    yet chosen (`pending`, before the first)."""
+    return budget if update_impl == "native" and same_bits_on_any_count else 1

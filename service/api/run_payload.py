@@ -55,6 +55,7 @@ def run_out(daemon: Daemon, store: StoreView, rec: RunRecord) -> RunOut:
         resumed_from=live.get("resumed_from") if live else None,
         update_impl=st.get("update_impl"),
         update_impl_reason=st.get("update_impl_reason") or None,
+        torch_threads=st.get("torch_threads"),
         guard=guard_out(config), config=config)
 
 

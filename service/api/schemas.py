@@ -118,6 +118,11 @@ class RunOut(BaseModel):
     update_impl_reason: str | None = Field(
         description="why the Python update runs where the native one was wanted (the build's "
                     "error, say); null otherwise")
+    torch_threads: int | None = Field(
+        description="its worker's torch threads (the daemon's automatic count: two for SAC's "
+                    "and TD3's native update while the runs training leave each two cores, one "
+                    "otherwise; without a live worker: in its last report); null where no "
+                    "worker has reported it")
     guard: GuardOut | None = Field(description="the physics guard in use; null: off")
     config: RunConfig
 

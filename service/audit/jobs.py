@@ -129,7 +129,7 @@ class AuditJobs:
             parent, child = d.ctx.Pipe(duplex=False)
             proc = d.ctx.Process(target=job_main, name=f"simguard-audit-{run_id}", args=(
                 str(d.data_dir), d.settings.database, run_id, options.model_dump_json(),
-                d.settings.torch_threads, child))
+                d.settings.fixed_torch_threads, child))
             proc.start()
             child.close()
         except BaseException:

@@ -151,7 +151,7 @@ class Daemon:
         if len(self.registry.all()) >= self.settings.max_runs:
             raise TooMany("max_runs", self.settings.max_runs, "the daemon holds that many runs")
         fp = check_budget(config, self.settings.memory_budget_bytes)
-        run = Run.create(config, self.store, torch_threads=self.settings.torch_threads)
+        run = Run.create(config, self.store, torch_threads=self.settings.fixed_torch_threads)
         run.close()
         self.registry.add(run.id, total_frames, fp.total)
         log.info("created (%s, %s frames)", config.env_id, total_frames or "unlimited",
@@ -208,7 +208,7 @@ class Daemon:
                 return self._send(h, {"op": "restore", "frame": frame, "mode": mode})
         with self._offline(run_id, "restore (it is about to start)"):
             report = restore_offline(self.store, self.registry, run_id, frame, mode,
-                                     self.settings.torch_threads)
+                                     self.settings.fixed_torch_threads)
         log.info("restored to frame %d (%s, asked for %d, no worker): %d frames discarded",
                  report["frame_after"], report["mode"], report["target_frame"],
                  report["frames_discarded"],
@@ -315,6 +315,8 @@ class Daemon:
         for waiter in h.exit_waiters:
             waiter.set_result(None)
         h.link.close()
+        if not self.stopping.is_set():
+            self._share_threads()
 
     def _schedule(self) -> None:
         with self.lock:
@@ -334,14 +336,39 @@ class Daemon:
 
     def _spawn(self, rec: RunRecord) -> None:
         s = self.settings
+        budget = self.executor.thread_budget(len(self.workers) + 1)
         # absolute: a worker elsewhere (a Ray actor) does not start in this directory
         opts = WorkerOptions(str(self.data_dir.absolute()), rec.id, rec.total_frames,
                              s.torch_threads, s.status_interval_s, os.getpid(), s.log_level,
-                             s.log_format, s.log_summary_interval_s, s.database)
+                             s.log_format, s.log_summary_interval_s, s.database,
+                             thread_budget=budget)
         link = self.executor.start(opts, rec.memory_bytes)
-        self.workers[rec.id] = Handle(rec.id, link)  # live status: from its first report
+        # live status: from its first report
+        self.workers[rec.id] = Handle(rec.id, link, thread_budget=budget)
         self.registry.set_state(rec.id, "running")
         log.info("%s", link.describe(), extra={"run": rec.id, "event": "spawn"})
+        self._share_threads()
+
+    def _share_threads(self) -> None:
+        """With an automatic torch_threads, each worker hears its share of the cores when the
+        runs training change (a lone SAC or TD3 run gets two threads, two runs one each)."""
+        if self.settings.torch_threads is not None:
+            return
+        with self.lock:
+            budget = self.executor.thread_budget(len(self.workers))
+            handles = [h for h in self.workers.values() if h.thread_budget != budget]
+            for h in handles:
+                h.thread_budget = budget
+        for h in handles:
+            self._send(h, {"op": "threads", "budget": budget}).add_done_callback(
+                lambda fut, run_id=h.run_id: _log_failed_share(run_id, fut))
+
+
+def _log_failed_share(run_id: str, fut: Future[Any]) -> None:
+    exc = fut.exception()
+    if exc is not None and not isinstance(exc, WrongState):  # WrongState: it is exiting
+        log.warning("could not change its torch threads: %s", exc,
+                    extra={"run": run_id, "event": "threads"})
 
 
 def default_config(env_id: str, frames: int | None = None) -> RunConfig:

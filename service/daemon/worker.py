@@ -18,6 +18,7 @@ from service.daemon.summary import ViolationSummary
 from service.errors import Conflict, describe
 from service.logs import LogFormat
 from service.storage.location import StoreLocation
+from service.torch_threads import DEFAULT_TORCH_THREADS, auto_threads, set_torch_threads
 
 if TYPE_CHECKING:
     from service.history import Progress
@@ -42,13 +43,14 @@ class WorkerOptions:
     data_dir: str
     run_id: str
     total_frames: int | None
-    torch_threads: int
+    torch_threads: int | None  # None: automatic, within thread_budget (service/torch_threads)
     status_interval_s: float
     parent_pid: int  # the daemon's pid (local workers die with it); 0: none to watch
     log_level: str = "info"
     log_format: LogFormat = "text"
     log_summary_interval_s: float = 10.0
     database: str | None = None  # the cluster store's URL (None: embedded in data_dir)
+    thread_budget: int = 1  # the threads an automatic count may use (the daemon updates it)
     # facts the executor adds to every status report (a Ray actor's node)
     placement: dict[str, Any] = field(default_factory=dict)
 
@@ -68,6 +70,8 @@ class Worker:
         self.collected = 0
         self.resumed_from = 0
         self.summary: ViolationSummary | None = None
+        self.thread_budget = opts.thread_budget
+        self.threads = opts.torch_threads or DEFAULT_TORCH_THREADS
 
     def open(self) -> None:
         from service.run import Run
@@ -76,8 +80,7 @@ class Worker:
         while True:
             try:
                 self.run = Run.open(StoreLocation(Path(self.opts.data_dir), self.opts.database),
-                                    self.opts.run_id,
-                                    torch_threads=self.opts.torch_threads)
+                                    self.opts.run_id, torch_threads=self.threads)
                 break
             except Conflict:
                 if time.monotonic() > deadline:
@@ -102,6 +105,7 @@ class Worker:
             "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
             "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid(),
             "update_impl": now.update_impl.name, "update_impl_reason": now.update_impl.reason,
+            "torch_threads": self.threads,
             # the worker's process CPU time so far: what a run costs wherever it runs
             "cpu_s": round(time.process_time(), 3), **self.opts.placement}
 
@@ -137,6 +141,9 @@ class Worker:
                 pass
             elif op in ("stop", "shutdown"):
                 self.stop_reason = "stopped" if op == "stop" else "interrupted"
+            elif op == "threads":  # the runs training changed: the automatic count's share
+                self.thread_budget = int(msg["budget"])
+                self.fit_threads()
             elif op == "restore":
                 result = asdict(self.run.restore(int(msg["frame"]), mode=msg.get("mode")))
                 self.after_restore()
@@ -149,6 +156,23 @@ class Worker:
         # The reply carries the status after the command, and the daemon records it before it
         # answers the API caller: a read right after the answer shows the command's effect.
         self.conn.send({**reply, **self.report()})
+
+    def fit_threads(self) -> None:
+        """An automatic thread count follows the budget and the update that runs (it changes
+        once, at the first update). Changing it mid-run is safe for the native update only, whose
+        bits do not follow the thread count; everything else keeps one."""
+        if self.opts.torch_threads is not None:
+            return
+        from service.learner.native import same_bits_on_any_count
+
+        impl = self.run.learner.update_impl().name
+        want = auto_threads(self.thread_budget, impl, impl == "native" and same_bits_on_any_count())
+        if want != self.threads:
+            set_torch_threads(want)
+            log.info("torch threads %d -> %d (%s update, budget %d)", self.threads, want, impl,
+                     self.thread_budget, extra={"event": "threads", "frame": self.run.frame,
+                                                "threads": want})
+            self.threads = want
 
     def log_restore(self, report: dict[str, Any]) -> None:
         if self.summary is not None:
@@ -185,6 +209,7 @@ class Worker:
                 if opts.total_frames is not None and run.frame >= opts.total_frames:
                     return "finished"
                 self.step_some(32)
+                self.fit_threads()
             if self.summary is not None:
                 self.summary.maybe_log()
             now = time.monotonic()

@@ -84,6 +84,7 @@ function renderRun() {
   const w = r.replay_window;
   const stats = [
     ["env", r.env_id], ["algo", algoLabel(r.config)], ["update", r.update_impl || "–"],
+    ["threads", r.torch_threads ?? "–"],
     ["frame", int(r.frame)],
     ["episodes", int(r.episodes)],
     ["updates", int(r.updates)], ["last return", fmt(r.last_return)],

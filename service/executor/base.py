@@ -66,6 +66,11 @@ class Executor(ABC):
     def start(self, opts: WorkerOptions, memory_bytes: int) -> WorkerLink:
         """Start a worker for the run `opts` names, reserving `memory_bytes` for it."""
 
+    def thread_budget(self, training: int) -> int:
+        """The torch threads an automatic count may give each worker while `training` run at
+        once (service/torch_threads.py); one where the executor cannot tell."""
+        return 1
+
     @abstractmethod
     def wait(self, links: Sequence[WorkerLink], timeout: float) -> None:
         """Block until one of `links` has a message or has ended, or `timeout` passed."""

@@ -19,6 +19,7 @@ from typing import Any
 from service.daemon.worker import Worker, WorkerOptions, serve_run
 from service.executor.base import Executor, WorkerGone, WorkerLink
 from service.logs import configure_logging
+from service.torch_threads import thread_budget, usable_cpus
 
 PR_SET_PDEATHSIG = 1
 
@@ -71,6 +72,10 @@ class LocalExecutor(Executor):
 
     def __init__(self) -> None:
         self.ctx = mp.get_context("spawn")
+
+    def thread_budget(self, training: int) -> int:
+        """An equal share of this machine's cores (every worker runs here)."""
+        return thread_budget(usable_cpus(), training)
 
     def start(self, opts: WorkerOptions, memory_bytes: int) -> ProcessLink:
         parent, child = self.ctx.Pipe(duplex=True)

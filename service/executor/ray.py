@@ -24,6 +24,7 @@ from service.errors import InvalidValue
 from service.executor.base import Executor, WorkerGone, WorkerLink
 from service.executor.ray_actor import RunActor
 from service.storage.location import StoreLocation
+from service.torch_threads import thread_budget
 
 ACTOR_PREFIX = "simguard-run-"
 DRAIN_S = 1.0  # how long one poll of an actor waits for its worker's messages
@@ -129,6 +130,10 @@ class RayExecutor(Executor):
     def __init__(self, address: str, namespace: str, num_cpus: float) -> None:
         self.address, self.namespace, self.num_cpus = address, namespace, num_cpus
         self.actor_class: Any = ray.remote(RunActor)
+
+    def thread_budget(self, training: int) -> int:
+        """The CPUs each actor reserves (`ray_num_cpus`), whatever else trains."""
+        return thread_budget(self.num_cpus, 1)
 
     @classmethod
     def connect(cls, address: str, store: StoreLocation, num_cpus: float) -> RayExecutor:

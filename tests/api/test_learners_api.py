@@ -4,6 +4,7 @@ have is refused naming the field."""
 
 from __future__ import annotations
 
+import pytest
 from api_support import tiny_run, wait_for
 
 
@@ -48,3 +49,37 @@ def test_a_live_run_says_which_update_it_runs(make_client) -> None:
         c.post(f"/api/v1/runs/{run_id}/stop")
     stopped = c.get(f"/api/v1/runs/{ids['sac']}").json()  # its worker's last report
     assert (stopped["state"], stopped["update_impl"]) == ("stopped", sac["update_impl"])
+
+
+def test_an_automatic_thread_count_shares_the_cores(make_client) -> None:
+    """torch_threads unset: a worker's native SAC update takes its share of the cores (two
+    while it trains alone on two or more), the DQN family one, and a second run starting or
+    stopping moves the share (its bits do not follow the count: tests/service/
+    test_native_update.py)."""
+    from service.learner import native
+    from service.torch_threads import thread_budget, usable_cpus
+
+    if not native.same_bits_on_any_count():
+        pytest.skip("no native update with the same bits on any thread count here")
+    alone, shared = thread_budget(usable_cpus(), 1), thread_budget(usable_cpus(), 2)
+    c = make_client(max_concurrent_runs=2)
+
+    def live(run_id: str) -> dict:
+        return c.get(f"/api/v1/runs/{run_id}").json()
+
+    dqn = c.post("/api/v1/runs", json=tiny_run(algo="dqn")).json()["id"]
+    wait_for(lambda: live(dqn)["updates"])
+    assert live(dqn)["torch_threads"] == 1  # alone, but its small networks are fastest on one
+    sac = c.post("/api/v1/runs", json=tiny_run(algo="sac")).json()["id"]
+    wait_for(lambda: live(sac)["update_impl"] == "native" and live(sac)["torch_threads"] == shared)
+    assert c.post(f"/api/v1/runs/{dqn}/stop").status_code == 200
+    wait_for(lambda: live(sac)["torch_threads"] == alone)
+    at = live(sac)["frame"]
+    wait_for(lambda: live(sac)["frame"] > at + 200)  # it trains on with the new count
+
+
+def test_a_fixed_thread_count_is_kept(make_client) -> None:
+    c = make_client(max_concurrent_runs=1, torch_threads=1)
+    sac = c.post("/api/v1/runs", json=tiny_run(algo="sac")).json()["id"]
+    run = wait_for(lambda: ((r := c.get(f"/api/v1/runs/{sac}").json())["updates"] or 0) > 100 and r)
+    assert run["torch_threads"] == 1

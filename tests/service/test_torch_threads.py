@@ -1,5 +1,6 @@
-"""A Run sets the process's torch threads (default 1, as the daemon's workers), whatever
-torch started with; in a fresh process, since the count is process-wide."""
+"""A Run sets the process's torch threads (default 1), whatever torch started with; in a
+fresh process, since the count is process-wide. The daemon's automatic count: an equal share
+of the cores, at most two, taken only by the native actor-critic update."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from service.errors import InvalidValue
-from service.torch_threads import set_torch_threads
+from service.torch_threads import auto_threads, set_torch_threads, thread_budget
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBE = """
@@ -43,3 +44,18 @@ def test_a_run_sets_torch_threads_default_one(tmp_path: Path) -> None:
 def test_a_bad_thread_count_is_refused(n: object) -> None:
     with pytest.raises(InvalidValue, match="torch_threads"):
         set_torch_threads(n)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("cpus", "training", "budget"), [
+    (2, 1, 2), (2, 2, 1), (2, 3, 1), (1, 1, 1), (8, 1, 2), (8, 3, 2), (8, 5, 1), (1.5, 1, 1),
+    (4, 0, 2)])
+def test_the_budget_is_an_equal_share_of_at_most_two(cpus: float, training: int,
+                                                     budget: int) -> None:
+    assert thread_budget(cpus, training) == budget
+
+
+@pytest.mark.parametrize(("impl", "same_bits", "threads"), [
+    ("native", True, 2), ("native", False, 1), ("python", True, 1), ("pending", True, 1)])
+def test_only_the_native_update_with_the_same_bits_takes_the_budget(
+        impl: str, same_bits: bool, threads: int) -> None:
+    assert auto_threads(2, impl, same_bits) == threads

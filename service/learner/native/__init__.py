@@ -157,3 +157,10 @@ class Backend:
     def reason(self) -> str:
         """Why the Python update runs ("" otherwise)."""
         return self._reason
+
+
+def same_bits_on_any_count() -> bool:
+    """Whether the native update gives the same bits on any torch thread count (its build holds
+    MKL's narrow products to one thread; not where torch uses another BLAS, or no build)."""
+    found = load()
+    return not isinstance(found, str) and bool(found.thread_count_invariant())
