@@ -6,8 +6,9 @@ threads mostly spin and wait on each other, and on a machine that is busy with a
 (other runs, the API) they make training many times slower; one thread is the fastest. SAC's
 and TD3's native update (service/learner/native) runs its twin critics one per thread and
 gives the same bits on any thread count, and on two threads trains rl-zoo's networks 1.3-1.6x
-faster than on one (bench/mujoco_learners.py `speed --threads 2`): the daemon's automatic
-count (`torch_threads` unset) gives it two while the cores allow."""
+faster than on one (bench/mujoco_learners.py `speed --threads 2`): an automatic count (the
+daemon's `torch_threads` unset, `simguard train` without `--threads`) gives it two while the
+cores allow."""
 
 from __future__ import annotations
 
@@ -47,3 +48,32 @@ def auto_threads(budget: int, update_impl: str, same_bits_on_any_count: bool) ->
     trains), one for everything else: the DQN family, the Python update, and an update not
     yet chosen (`pending`, before the first)."""
     return budget if update_impl == "native" and same_bits_on_any_count else 1
+
+
+class AutoThreads:
+    """The torch thread count of a process that trains one run: `fixed`, or automatic
+    (`fixed` None) within a budget that its owner may move (the daemon, as runs start and
+    stop). Automatic starts at one and follows the update that runs: it changes at the first
+    update and with the budget, which is safe mid-run for the native update only, whose bits do
+    not follow the thread count."""
+
+    def __init__(self, fixed: int | None, budget: int = 1) -> None:
+        self.fixed, self.budget = fixed, budget
+        self.threads = DEFAULT_TORCH_THREADS if fixed is None else fixed
+
+    def set_budget(self, budget: int) -> None:
+        self.budget = budget
+
+    def fit(self, update_impl: str) -> bool:
+        """Set the count the update and the budget call for; whether it changed."""
+        if self.fixed is not None:
+            return False
+        from service.learner.native import same_bits_on_any_count
+
+        want = auto_threads(self.budget, update_impl,
+                            update_impl == "native" and same_bits_on_any_count())
+        if want == self.threads:
+            return False
+        set_torch_threads(want)
+        self.threads = want
+        return True

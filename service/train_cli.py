@@ -17,6 +17,7 @@ from service.config_file import read_mapping
 from service.data_lock import DataLock, holds_data_dir
 from service.errors import InvalidValue
 from service.storage.location import StoreLocation
+from service.torch_threads import AutoThreads, thread_budget, usable_cpus
 
 if TYPE_CHECKING:
     from service.config import RunConfig
@@ -125,14 +126,14 @@ def config_from(args: argparse.Namespace) -> RunConfig:
     return RunConfig(**fields)
 
 
-def _progress(run: Any, done: int, total: int, t0: float, final: bool) -> None:
+def _progress(run: Any, done: int, total: int, t0: float, final: bool, threads: int) -> None:
     width = 24
     filled = int(width * done / max(total, 1))
     fps = done / max(time.perf_counter() - t0, 1e-9)
     ret = "-" if run.last_return is None else f"{run.last_return:.1f}"
     line = (f"[{'#' * filled}{'.' * (width - filled)}] frame {run.frame} ({done}/{total}) "
             f"{fps:,.0f} fps  return {ret}  violations {run.session_violations}  "
-            f"restores {run.session_restores}")
+            f"restores {run.session_restores}  threads {threads}")
     if sys.stderr.isatty():
         print("\r" + line, end="\n" if final else "", file=sys.stderr, flush=True)
     else:
@@ -165,6 +166,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     value leaves nothing behind."""
     if args.frames < 0:
         raise InvalidValue("frames", args.frames, "must be >= 0")
+    if args.threads is not None and args.threads < 1:
+        raise InvalidValue("threads", args.threads, "must be >= 1 (or left out: automatic)")
     if args.resume:
         existing_data_dir(args)
     config = None if args.resume else config_from(args)
@@ -175,11 +178,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace, config: RunConfig | None) -> int:
     from service.run import Run
 
+    threads = AutoThreads(args.threads, thread_budget(usable_cpus(), 1))
     if config is None:
-        run = Run.open(existing_store(args), args.resume, torch_threads=args.threads)
+        run = Run.open(existing_store(args), args.resume, torch_threads=threads.threads)
     else:
         store = StoreLocation(Path(args.data_dir), args.database)
-        run = Run.create(config, store, torch_threads=args.threads)
+        run = Run.create(config, store, torch_threads=threads.threads)
     print(f"run {run.id} ({run.config.env_id}) in {args.data_dir}", flush=True)
     chunk = max(1, min(args.frames // 50, run.config.block_size) or 1)
     t0 = time.perf_counter()
@@ -188,9 +192,10 @@ def _train(args: argparse.Namespace, config: RunConfig | None) -> int:
         while done < args.frames:
             n = min(chunk, args.frames - done)
             run.step(n)
+            threads.fit(run.learner.update_impl().name)
             done += n
             if sys.stderr.isatty() or done % (chunk * 10) == 0 or done == args.frames:
-                _progress(run, done, args.frames, t0, done == args.frames)
+                _progress(run, done, args.frames, t0, done == args.frames, threads.threads)
         print(f"run {run.id}: frame {run.frame}, checkpoints {len(run.checkpoints())}, "
               f"violations {len(run.violations())}, restores {len(run.restores())}")
     return 0
@@ -234,7 +239,9 @@ def add_subcommands(sub: Any, config_flags: bool = True) -> None:
                    help="a run's config: RunConfig's fields as JSON (.json) or YAML; the flags "
                         "below override its values")
     p.add_argument("--resume", metavar="RUN", help="continue this run instead of a new one")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: automatic, two for SAC's and TD3's native "
+                   "update on two or more cores, else one)")
     add_database_flag(p)
     if config_flags:
         add_config_flags(p)

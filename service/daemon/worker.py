@@ -18,7 +18,7 @@ from service.daemon.summary import ViolationSummary
 from service.errors import Conflict, describe
 from service.logs import LogFormat
 from service.storage.location import StoreLocation
-from service.torch_threads import DEFAULT_TORCH_THREADS, auto_threads, set_torch_threads
+from service.torch_threads import AutoThreads
 
 if TYPE_CHECKING:
     from service.history import Progress
@@ -70,8 +70,7 @@ class Worker:
         self.collected = 0
         self.resumed_from = 0
         self.summary: ViolationSummary | None = None
-        self.thread_budget = opts.thread_budget
-        self.threads = opts.torch_threads or DEFAULT_TORCH_THREADS
+        self.threads = AutoThreads(opts.torch_threads, opts.thread_budget)
 
     def open(self) -> None:
         from service.run import Run
@@ -80,7 +79,7 @@ class Worker:
         while True:
             try:
                 self.run = Run.open(StoreLocation(Path(self.opts.data_dir), self.opts.database),
-                                    self.opts.run_id, torch_threads=self.threads)
+                                    self.opts.run_id, torch_threads=self.threads.threads)
                 break
             except Conflict:
                 if time.monotonic() > deadline:
@@ -105,7 +104,7 @@ class Worker:
             "replay_size": now.replay_size, "replay_capacity": now.replay_capacity,
             "resumed_from": self.resumed_from, "paused": self.paused, "pid": os.getpid(),
             "update_impl": now.update_impl.name, "update_impl_reason": now.update_impl.reason,
-            "torch_threads": self.threads,
+            "torch_threads": self.threads.threads,
             # the worker's process CPU time so far: what a run costs wherever it runs
             "cpu_s": round(time.process_time(), 3), **self.opts.placement}
 
@@ -142,7 +141,7 @@ class Worker:
             elif op in ("stop", "shutdown"):
                 self.stop_reason = "stopped" if op == "stop" else "interrupted"
             elif op == "threads":  # the runs training changed: the automatic count's share
-                self.thread_budget = int(msg["budget"])
+                self.threads.set_budget(int(msg["budget"]))
                 self.fit_threads()
             elif op == "restore":
                 result = asdict(self.run.restore(int(msg["frame"]), mode=msg.get("mode")))
@@ -158,21 +157,12 @@ class Worker:
         self.conn.send({**reply, **self.report()})
 
     def fit_threads(self) -> None:
-        """An automatic thread count follows the budget and the update that runs (it changes
-        once, at the first update). Changing it mid-run is safe for the native update only, whose
-        bits do not follow the thread count; everything else keeps one."""
-        if self.opts.torch_threads is not None:
-            return
-        from service.learner.native import same_bits_on_any_count
-
-        impl = self.run.learner.update_impl().name
-        want = auto_threads(self.thread_budget, impl, impl == "native" and same_bits_on_any_count())
-        if want != self.threads:
-            set_torch_threads(want)
-            log.info("torch threads %d -> %d (%s update, budget %d)", self.threads, want, impl,
-                     self.thread_budget, extra={"event": "threads", "frame": self.run.frame,
-                                                "threads": want})
-            self.threads = want
+        before, impl = self.threads.threads, self.run.learner.update_impl().name
+        if self.threads.fit(impl):
+            log.info("torch threads %d -> %d (%s update, budget %d)", before,
+                     self.threads.threads, impl, self.threads.budget,
+                     extra={"event": "threads", "frame": self.run.frame,
+                            "threads": self.threads.threads})
 
     def log_restore(self, report: dict[str, Any]) -> None:
         if self.summary is not None:

@@ -1,8 +1,10 @@
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import torch
 
 from service.cli import main
 
@@ -12,6 +14,14 @@ SMALL = ["--replay-capacity", "400", "--block-size", "100", "--hidden-sizes", "1
 
 def run_id_of(out: str) -> str:
     return out.split()[1]
+
+
+@pytest.fixture(autouse=True)
+def restore_torch_threads() -> Iterator[None]:
+    # `train` sets this process's count, which is process-wide
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
 
 
 def test_train_runs_restore_on_one_data_dir(tmp_path: Path,
@@ -52,7 +62,14 @@ def test_train_a_box_env_with_sac_and_per_then_resume(
     data = str(tmp_path / "data")
     assert main(["train", "Pendulum-v1", "--algo", "sac", "--prioritized", "on",
                  "--frames", "250", "--data-dir", data, *SMALL]) == 0
-    run = run_id_of(capsys.readouterr().out)
+    out, err = capsys.readouterr()
+    run = run_id_of(out)
+    # the automatic thread count: SAC's native update takes two of two or more cores
+    from service.learner import native
+    from service.torch_threads import thread_budget, usable_cpus
+
+    threads = thread_budget(usable_cpus(), 1) if native.same_bits_on_any_count() else 1
+    assert err.splitlines()[-1].endswith(f"threads {threads}")
     assert main(["train", "Pendulum-v1", "--frames", "100", "--resume", run,
                  "--data-dir", data]) == 0
     assert "frame 350" in capsys.readouterr().out

@@ -20,6 +20,7 @@ BAD_TRAIN_VALUES = [
      "guard_detectors='friction': unknown detector; known: ['instability', 'kinematics', "
      "'penetration', 'tunnelling', 'energy']"),
     (["--frames", "-1"], "frames=-1: must be >= 0"),
+    (["--threads", "0"], "threads=0: must be >= 1 (or left out: automatic)"),
 ]
 
 

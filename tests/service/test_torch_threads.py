@@ -7,12 +7,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from service.errors import InvalidValue
-from service.torch_threads import auto_threads, set_torch_threads, thread_budget
+from service.torch_threads import AutoThreads, auto_threads, set_torch_threads, thread_budget
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBE = """
@@ -59,3 +60,38 @@ def test_the_budget_is_an_equal_share_of_at_most_two(cpus: float, training: int,
 def test_only_the_native_update_with_the_same_bits_takes_the_budget(
         impl: str, same_bits: bool, threads: int) -> None:
     assert auto_threads(2, impl, same_bits) == threads
+
+
+@pytest.fixture
+def restore_torch_threads() -> Iterator[None]:
+    import torch
+
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.mark.usefixtures("restore_torch_threads")
+def test_an_automatic_count_follows_the_update_and_the_budget() -> None:
+    import torch
+
+    from service.learner import native
+
+    if not native.same_bits_on_any_count():
+        pytest.skip("no native update with the same bits on any thread count here")
+    auto = AutoThreads(None, budget=2)
+    assert (auto.threads, auto.fit("pending")) == (1, False)  # before the first update
+    assert auto.fit("native") and torch.get_num_threads() == auto.threads == 2
+    auto.set_budget(1)  # a second run started
+    assert auto.fit("native") and torch.get_num_threads() == auto.threads == 1
+    auto.set_budget(2)
+    assert not auto.fit("python") and auto.threads == 1
+
+
+@pytest.mark.usefixtures("restore_torch_threads")
+def test_a_fixed_count_does_not_move() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    fixed = AutoThreads(3, budget=2)
+    assert not fixed.fit("native") and fixed.threads == 3 and torch.get_num_threads() == 1
