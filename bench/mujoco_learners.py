@@ -257,8 +257,10 @@ def past_learning_starts(algo: str, env_id: str, threads: int, frames: int
 def speed(args: argparse.Namespace) -> None:
     """Alternating segments after learning starts: both learners first fill learning_starts
     frames (untimed), then each segment times `segment_frames` training frames. Both sides
-    run `--threads` torch threads (1: simguard's default; torch's own default is one per
-    core, which is what SB3 gets unless told otherwise)."""
+    run `--threads` torch threads (1: the Python API's default; 2: what the daemon's and
+    `simguard train`'s automatic count gives a lone SAC or TD3 run on two or more cores, and
+    on this 2-core machine torch's own default, one per core, which SB3 gets unless told
+    otherwise)."""
     _threads(args.threads)
     results: dict[str, dict[str, list[float]]] = {}
     backends: dict[str, str] = {}  # simguard's update: native or python (service/learner/native)
