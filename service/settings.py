@@ -85,6 +85,12 @@ class Settings(BaseSettings):
     def _empty_is_none(cls, v: object) -> object:
         return None if v == "" else v
 
+    @field_validator("torch_threads", mode="before")
+    @classmethod
+    def _auto_is_none(cls, v: object) -> object:
+        # SIMGUARD_TORCH_THREADS=auto (or empty) asks for the automatic count
+        return None if isinstance(v, str) and v.strip().lower() in ("", "auto") else v
+
     @field_validator("log_level", "log_format", "executor", mode="before")
     @classmethod
     def _lower(cls, v: object) -> object:

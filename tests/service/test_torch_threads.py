@@ -95,3 +95,24 @@ def test_a_fixed_count_does_not_move() -> None:
     torch.set_num_threads(1)
     fixed = AutoThreads(3, budget=2)
     assert not fixed.fit("native") and fixed.threads == 3 and torch.get_num_threads() == 1
+
+
+@pytest.mark.parametrize(("value", "parsed"), [
+    ("auto", None), ("AUTO", None), ("", None), ("2", 2)])
+def test_the_daemon_setting_reads_auto_and_numbers(monkeypatch: pytest.MonkeyPatch,
+                                                   value: str, parsed: int | None) -> None:
+    from service.settings import Settings
+
+    monkeypatch.setenv("SIMGUARD_TORCH_THREADS", value)
+    assert Settings().torch_threads == parsed
+    assert Settings().fixed_torch_threads == (parsed or 1)
+
+
+def test_a_bad_daemon_thread_count_names_the_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    from pydantic import ValidationError
+
+    from service.settings import Settings
+
+    monkeypatch.setenv("SIMGUARD_TORCH_THREADS", "0")
+    with pytest.raises(ValidationError, match="torch_threads"):
+        Settings()
