@@ -15,12 +15,13 @@ alternating segments (ours, SB3, ours, SB3, ...) after learning has started, one
 load on the machine hits both alike: frames per second of wall time, and of this process's CPU
 time (on a shared machine the wall figure moves with the others' load, the CPU one much less);
 written into docs/learners_mujoco_speed.json (`--threads 2`: both sides on two torch threads,
-docs/learners_mujoco_speed_2threads.json).
+docs/learners_mujoco_speed_2threads.json; `--defaults`: each side at its own default count,
+docs/learners_mujoco_speed_defaults.json).
 
-Both sides: the same torch thread count (one unless `--threads`), CPU, the guard off (SB3 has
-none), no storage shortcut for ours (a checkpoint and a block every `block_size` frames,
-fsynced). The replay capacity equals the frames trained (nothing is evicted, so it behaves as
-rl-zoo's 1e6).
+Both sides: the same torch thread count (one unless `--threads`; `--defaults`: each its own),
+CPU, the guard off (SB3 has none), no storage shortcut for ours (a checkpoint and a block every
+`block_size` frames, fsynced). The replay capacity equals the frames trained (nothing is
+evicted, so it behaves as rl-zoo's 1e6).
 """
 
 from __future__ import annotations
@@ -260,39 +261,60 @@ def speed(args: argparse.Namespace) -> None:
     run `--threads` torch threads (1: the Python API's default; 2: what the daemon's and
     `simguard train`'s automatic count gives a lone SAC or TD3 run on two or more cores, and
     on this 2-core machine torch's own default, one per core, which SB3 gets unless told
-    otherwise)."""
-    _threads(args.threads)
+    otherwise). `--defaults`: each side at its own default instead, set before each of its
+    segments: SB3 at the count torch started this process with, simguard at its automatic
+    count (service/torch_threads.AutoThreads, as a lone run's worker has it)."""
+    import torch
+
+    from service.torch_threads import AutoThreads, thread_budget, usable_cpus
+
+    torch_default = torch.get_num_threads()  # before anything here sets it
+    if not args.defaults:
+        _threads(args.threads)
     results: dict[str, dict[str, list[float]]] = {}
     backends: dict[str, str] = {}  # simguard's update: native or python (service/learner/native)
+    counts: dict[str, dict[str, int]] = {}
     for algo in args.algos:
         results[algo] = {"ours": [], "sb3": [], "ours_cpu": [], "sb3_cpu": []}
         with past_learning_starts(algo, args.env, args.threads,
                                   args.segments * args.segment_frames) as (run, model):
+            ours_threads = sb3_threads = args.threads
+            if args.defaults:
+                auto = AutoThreads(None, thread_budget(usable_cpus(), 1))
+                auto.fit(run.learner.update_impl().name)
+                ours_threads, sb3_threads = auto.threads, torch_default
+            counts[algo] = {"ours": ours_threads, "sb3": sb3_threads}
             n, r = args.segment_frames, results[algo]
             for _ in range(args.segments):
+                torch.set_num_threads(ours_threads)
                 t0, c0 = time.perf_counter(), time.process_time()
                 run.step(n)
                 r["ours"].append(n / (time.perf_counter() - t0))
                 r["ours_cpu"].append(n / (time.process_time() - c0))
+                torch.set_num_threads(sb3_threads)
                 t0, c0 = time.perf_counter(), time.process_time()
                 model.learn(n, reset_num_timesteps=False)
                 r["sb3"].append(n / (time.perf_counter() - t0))
                 r["sb3_cpu"].append(n / (time.process_time() - c0))
             backends[algo] = run.learner.update_impl().name
     out = {"env": args.env, "segment_frames": args.segment_frames, "segments": args.segments,
-           "torch_threads": args.threads, "load_avg": os.getloadavg(), "algos": {}}
-    print(f"{'algo':<6}{'ours fps':>10}{'sb3 fps':>10}{'ratio':>8}{'ours cpu':>10}"
+           "torch_threads": "defaults" if args.defaults else args.threads,
+           "load_avg": os.getloadavg(), "algos": {}}
+    print(f"{'algo':<6}{'threads':>9}{'ours fps':>10}{'sb3 fps':>10}{'ratio':>8}{'ours cpu':>10}"
           f"{'sb3 cpu':>10}{'ratio':>8}   (medians; fps of wall time, then of CPU time; "
-          f"load {out['load_avg']})")
+          f"threads: ours/SB3's; load {out['load_avg']})")
     for algo, r in results.items():
         o, s = statistics.median(r["ours"]), statistics.median(r["sb3"])
         oc, sc = statistics.median(r["ours_cpu"]), statistics.median(r["sb3_cpu"])
-        out["algos"][algo] = {**r, "ours_update": backends[algo], "ours_median": o,
-                              "sb3_median": s, "ratio": o / s,
+        out["algos"][algo] = {**r, "ours_update": backends[algo], "threads": counts[algo],
+                              "ours_median": o, "sb3_median": s, "ratio": o / s,
                               "ours_cpu_median": oc, "sb3_cpu_median": sc, "cpu_ratio": oc / sc}
-        print(f"{algo:<6}{o:>10.1f}{s:>10.1f}{o / s:>8.2f}{oc:>10.1f}{sc:>10.1f}{oc / sc:>8.2f}")
-    path = SPEED if args.threads == 1 else SPEED.with_name(
-        f"{SPEED.stem}_{args.threads}threads{SPEED.suffix}")
+        t = f"{counts[algo]['ours']}/{counts[algo]['sb3']}"
+        print(f"{algo:<6}{t:>9}{o:>10.1f}{s:>10.1f}{o / s:>8.2f}{oc:>10.1f}{sc:>10.1f}"
+              f"{oc / sc:>8.2f}")
+    suffix = ("_defaults" if args.defaults
+              else "" if args.threads == 1 else f"_{args.threads}threads")
+    path = SPEED.with_name(f"{SPEED.stem}{suffix}{SPEED.suffix}")
     path.write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {path.relative_to(ROOT)}")
 
@@ -315,6 +337,8 @@ def main() -> None:
     s.add_argument("--segments", type=int, default=3)
     s.add_argument("--segment-frames", type=int, default=1_000)
     s.add_argument("--threads", type=int, default=1)
+    s.add_argument("--defaults", action="store_true",
+                   help="each side at its own default thread count (overrides --threads)")
     o = sub.add_parser("one")
     o.add_argument("impl")
     o.add_argument("algo")
