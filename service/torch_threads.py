@@ -42,14 +42,6 @@ def thread_budget(cpus: float, training: int) -> int:
     return max(1, min(AUTO_MAX_THREADS, int(cpus) // max(1, training)))
 
 
-def auto_threads(budget: int, update_impl: str, same_bits_on_any_count: bool) -> int:
-    """A worker's automatic thread count: its budget for the native actor-critic update where
-    its bits do not follow the thread count (so a run's numerics do not depend on what else
-    trains), one for everything else: the DQN family, the Python update, and an update not
-    yet chosen (`pending`, before the first)."""
-    return budget if update_impl == "native" and same_bits_on_any_count else 1
-
-
 class AutoThreads:
     """The torch thread count of a process that trains one run: `fixed`, or automatic
     (`fixed` None) within a budget that its owner may move (the daemon, as runs start and
@@ -70,8 +62,11 @@ class AutoThreads:
             return False
         from service.learner.native import same_bits_on_any_count
 
-        want = auto_threads(self.budget, update_impl,
-                            update_impl == "native" and same_bits_on_any_count())
+        # the budget for the native update, whose bits do not follow the thread count (so a
+        # run's numerics do not depend on what else trains); one for the DQN family, the Python
+        # update and an update not yet chosen (`pending`, before the first)
+        native = update_impl == "native" and same_bits_on_any_count()
+        want = self.budget if native else 1
         if want == self.threads:
             return False
         set_torch_threads(want)

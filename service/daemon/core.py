@@ -51,6 +51,7 @@ class Daemon:
             self.registry.close()
             raise
         self.workers: dict[str, Handle] = {}
+        self.shared_budget: int | None = None  # the threads each worker was last told it may use
         self.busy: set[str] = set()  # runs opened outside a worker (an offline restore)
         self.audits = AuditJobs(self)  # held in `busy` while they run
         self.lock = threading.RLock()
@@ -343,8 +344,7 @@ class Daemon:
                              s.log_format, s.log_summary_interval_s, s.database,
                              thread_budget=budget)
         link = self.executor.start(opts, rec.memory_bytes)
-        # live status: from its first report
-        self.workers[rec.id] = Handle(rec.id, link, thread_budget=budget)
+        self.workers[rec.id] = Handle(rec.id, link)  # live status: from its first report
         self.registry.set_state(rec.id, "running")
         log.info("%s", link.describe(), extra={"run": rec.id, "event": "spawn"})
         self._share_threads()
@@ -356,9 +356,10 @@ class Daemon:
             return
         with self.lock:
             budget = self.executor.thread_budget(len(self.workers))
-            handles = [h for h in self.workers.values() if h.thread_budget != budget]
-            for h in handles:
-                h.thread_budget = budget
+            if budget == self.shared_budget:
+                return
+            self.shared_budget = budget
+            handles = list(self.workers.values())  # a new one has it already: a no-op there
         for h in handles:
             self._send(h, {"op": "threads", "budget": budget}).add_done_callback(
                 lambda fut, run_id=h.run_id: _log_failed_share(run_id, fut))

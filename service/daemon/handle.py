@@ -23,4 +23,3 @@ class Handle:
     status: dict[str, Any] = field(default_factory=dict)
     exited: dict[str, Any] | None = None
     exit_waiters: list[Future[Any]] = field(default_factory=list)
-    thread_budget: int = 1  # the last the worker was told (an automatic torch_threads)

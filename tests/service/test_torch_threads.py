@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from service.errors import InvalidValue
-from service.torch_threads import AutoThreads, auto_threads, set_torch_threads, thread_budget
+from service.torch_threads import AutoThreads, set_torch_threads, thread_budget
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBE = """
@@ -53,13 +53,6 @@ def test_a_bad_thread_count_is_refused(n: object) -> None:
 def test_the_budget_is_an_equal_share_of_at_most_two(cpus: float, training: int,
                                                      budget: int) -> None:
     assert thread_budget(cpus, training) == budget
-
-
-@pytest.mark.parametrize(("impl", "same_bits", "threads"), [
-    ("native", True, 2), ("native", False, 1), ("python", True, 1), ("pending", True, 1)])
-def test_only_the_native_update_with_the_same_bits_takes_the_budget(
-        impl: str, same_bits: bool, threads: int) -> None:
-    assert auto_threads(2, impl, same_bits) == threads
 
 
 @pytest.fixture
