@@ -23,6 +23,14 @@ def _one_torch_thread() -> None:
 
 
 @pytest.fixture
+def restore_torch_threads() -> Iterator[None]:
+    """For a test that changes the process-wide torch thread count."""
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture
 def make_run(tmp_path: Path) -> Iterator[Callable[..., Run]]:
     runs: list[Run] = []
 

@@ -1,10 +1,8 @@
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import torch
 
 from service.cli import main
 
@@ -16,12 +14,8 @@ def run_id_of(out: str) -> str:
     return out.split()[1]
 
 
-@pytest.fixture(autouse=True)
-def restore_torch_threads() -> Iterator[None]:
-    # `train` sets this process's count, which is process-wide
-    before = torch.get_num_threads()
-    yield
-    torch.set_num_threads(before)
+# `train` sets this process's torch threads, which are process-wide
+pytestmark = pytest.mark.usefixtures("restore_torch_threads")
 
 
 def test_train_runs_restore_on_one_data_dir(tmp_path: Path,

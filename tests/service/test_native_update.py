@@ -4,7 +4,6 @@ reference: the same losses, |TD| errors and every checkpoint tensor, to float ro
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -20,24 +19,30 @@ needs_native = pytest.mark.skipif(isinstance(NATIVE, str), reason=str(NATIVE))
 OBS, ACT = 11, 3
 
 
-def pair(algo: str, **overrides: object) -> tuple[SACLearner | TD3Learner, ...]:
-    cfg = small_config(algo=algo, env_id="Pendulum-v1", hidden_sizes=(64, 48), batch_size=32,
-                       **overrides)
-    codec = ActionCodec.for_space(gym.spaces.Box(-2.0, 2.0, (ACT,), np.float32), 5)
+def learner(algo: str, native_update: bool, obs: int = OBS, act: int = ACT,
+            **overrides: object) -> SACLearner | TD3Learner:
+    cfg = small_config(**{"algo": algo, "env_id": "Pendulum-v1", "hidden_sizes": (64, 48),
+                          "batch_size": 32, **overrides})
+    codec = ActionCodec.for_space(gym.spaces.Box(-2.0, 2.0, (act,), np.float32), 5)
     cls = SACLearner if algo == "sac" else TD3Learner
-    return tuple(cls(cfg, OBS, codec, torch.Generator().manual_seed(4), native_update=flag)
-                 for flag in (False, True))
+    return cls(cfg, obs, codec, torch.Generator().manual_seed(4), native_update=native_update)
 
 
-def batches(n: int, weighted: bool, size: int = 32) -> list[Batch]:
+def pair(algo: str, **overrides: object) -> tuple[SACLearner | TD3Learner, ...]:
+    """The Python update's learner and the native one's, from the same weights."""
+    return tuple(learner(algo, flag, **overrides) for flag in (False, True))
+
+
+def batches(n: int, weighted: bool, size: int = 32, obs: int = OBS, act: int = ACT
+            ) -> list[Batch]:
     rng = np.random.default_rng(7)
     out = []
     for _ in range(n):
         weights = rng.uniform(0.1, 1.0, size).astype(np.float32) if weighted else None
-        out.append(Batch(rng.normal(size=(size, OBS)).astype(np.float32),
-                         rng.uniform(-1, 1, (size, ACT)).astype(np.float32),
+        out.append(Batch(rng.normal(size=(size, obs)).astype(np.float32),
+                         rng.uniform(-1, 1, (size, act)).astype(np.float32),
                          rng.normal(size=size).astype(np.float32),
-                         rng.normal(size=(size, OBS)).astype(np.float32),
+                         rng.normal(size=(size, obs)).astype(np.float32),
                          rng.random(size) < 0.1, weights=weights,
                          slots=np.arange(size) if weighted else None))
     return out
@@ -129,36 +134,10 @@ def test_the_build_runs_the_twin_critics_one_per_thread() -> None:
     assert not isinstance(NATIVE, str) and NATIVE.parallel_members() is True
 
 
-@pytest.fixture
-def restore_torch_threads() -> Iterator[None]:
-    before = torch.get_num_threads()
-    yield
-    torch.set_num_threads(before)
-
-
 @needs_native
 def test_the_build_holds_narrow_products_to_one_thread() -> None:
     # the torch this project pins bundles MKL, whose thread-local count update.cpp sets
     assert not isinstance(NATIVE, str) and NATIVE.thread_count_invariant() is True
-
-
-def _learner(algo: str, hidden: tuple[int, ...], batch_size: int, obs: int, act: int
-             ) -> SACLearner | TD3Learner:
-    cfg = small_config(algo=algo, env_id="Pendulum-v1", hidden_sizes=hidden,
-                       batch_size=batch_size, lr=3e-3)
-    codec = ActionCodec.for_space(gym.spaces.Box(-2.0, 2.0, (act,), np.float32), 5)
-    cls = SACLearner if algo == "sac" else TD3Learner
-    return cls(cfg, obs, codec, torch.Generator().manual_seed(4), native_update=True)
-
-
-def _batches(n: int, size: int, obs: int, act: int) -> list[Batch]:
-    rng = np.random.default_rng(7)
-    return [Batch(rng.normal(size=(size, obs)).astype(np.float32),
-                  rng.uniform(-1, 1, (size, act)).astype(np.float32),
-                  rng.normal(size=size).astype(np.float32),
-                  rng.normal(size=(size, obs)).astype(np.float32), rng.random(size) < 0.1,
-                  weights=rng.uniform(0.1, 1.0, size).astype(np.float32),
-                  slots=np.arange(size)) for _ in range(n)]
 
 
 @needs_native
@@ -177,14 +156,15 @@ def test_every_thread_count_gives_the_same_bits(algo: str, hidden: tuple[int, ..
     the same bits at one to four threads, so a run's numerics do not follow its thread count
     (without the narrow products held to one thread, two threads differed by 3e-5 on
     rl-zoo's TD3)."""
-    data = _batches(8, batch_size, obs, act)
+    data = batches(8, True, batch_size, obs, act)
     runs = {}
     for threads in (1, 2, 3, 4):
         torch.set_num_threads(threads)
-        learner = _learner(algo, hidden, batch_size, obs, act)
-        losses = [learner.update(batch).loss for batch in data]
-        assert learner.backend.name == "native"
-        runs[threads] = (losses, learner.tensors())
+        fast = learner(algo, True, obs, act, hidden_sizes=hidden, batch_size=batch_size,
+                       lr=3e-3)
+        losses = [fast.update(batch).loss for batch in data]
+        assert fast.backend.name == "native"
+        runs[threads] = (losses, fast.tensors())
     one_losses, one = runs[1]
     for threads, (losses, tensors) in runs.items():
         assert losses == one_losses, threads

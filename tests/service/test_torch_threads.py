@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -53,15 +52,6 @@ def test_a_bad_thread_count_is_refused(n: object) -> None:
 def test_the_budget_is_an_equal_share_of_at_most_two(cpus: float, training: int,
                                                      budget: int) -> None:
     assert thread_budget(cpus, training) == budget
-
-
-@pytest.fixture
-def restore_torch_threads() -> Iterator[None]:
-    import torch
-
-    before = torch.get_num_threads()
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.mark.usefixtures("restore_torch_threads")
